@@ -257,6 +257,8 @@ class _Checker:
         self.diags.raise_if_errors()
         order = list(nx.topological_sort(self.graph))
         model = KnowledgeModel(domain, {n: variables[n] for n in order}, plates, sensors, self.path)
+        self.check_engine(model, headers, plate_nodes)
+        self.diags.raise_if_errors()
         if not model.targets:
             self.diags.warning(root.line, root.column, "no variable has role 'target'",
                                "missions and metrics need at least one target variable")
@@ -378,6 +380,69 @@ class _Checker:
                      key="states")
             return None
         return tuple(states), descriptions
+
+    def check_engine(self, model: KnowledgeModel, headers: dict[str, dict[str, Any]],
+                     plate_nodes: dict[str, Node | None]) -> None:
+        """What the belief engine cannot run is an error here, never at mission time
+        (docs/model.md section 3: cells and instances are solved as exact clusters)."""
+        from .limits import MAX_CLUSTER, MAX_TABLE
+
+        var = model.variables
+
+        def at(name: str, key: str) -> Node | tuple[int, int]:
+            vm = headers[name]["node"].value if isinstance(headers[name]["node"].value, dict) else {}
+            return vm[key] if key in vm else headers[name]["name_pos"]
+
+        def channel(n: str) -> bool:
+            return var[n].role == "observable" and not model.children[n]
+
+        for n, v in var.items():
+            if v.role == "target" and v.plate != CELL:
+                self.err(at(n, "role"), f"the target '{n}' lives on plate '{v.plate}'; targets live on the cell "
+                         "plate (one copy per location cell)", f"make '{n}' latent, or move it to the cell plate",
+                         key="role")
+        cell_vars = [n for n, v in var.items() if v.plate == CELL and not channel(n)]
+        kc = int(np.prod([var[n].card for n in cell_vars])) if cell_vars else 1
+        if kc > MAX_CLUSTER:
+            last = cell_vars[-1]
+            self.err(headers[last]["name_pos"], f"the latent variables of one cell ({', '.join(cell_vars)}) have "
+                     f"{kc} joint states; the engine solves each cell exactly and allows at most {MAX_CLUSTER}",
+                     "use fewer states or fewer latent cell variables", key=last)
+        for plate in model.instance_plates:
+            inside = model.plates[plate].inside
+            if inside not in (None, CELL):
+                pnode = plate_nodes.get(plate)
+                where = pnode.pos_of("inside") if pnode is not None and hasattr(pnode, "pos_of") else (0, 0)
+                self.err(where, f"plate '{plate}' lies inside '{inside}'; instance plates lie inside 'cell'",
+                         "write 'inside: cell'", key="inside")
+            ivars = [n for n in model.on_plate(plate) if not channel(n)]
+            ki = int(np.prod([var[n].card for n in ivars])) if ivars else 1
+            kerns = [n for n in ivars if var[n].kernel is not None and var[n].kernel.radius > 0]
+            if ki > MAX_CLUSTER and ivars:
+                self.err(headers[ivars[-1]]["name_pos"], f"the latent variables of one '{plate}' "
+                         f"({', '.join(ivars)}) have {ki} joint states; the engine allows at most {MAX_CLUSTER}",
+                         "use fewer states or fewer variables on the plate", key=ivars[-1])
+            for extra in kerns[1:]:
+                self.err(at(extra, "kernel"), f"plate '{plate}' already has a kernel (on '{kerns[0]}'); the engine "
+                         "allows one kernel per instance plate", f"remove the kernel of '{extra}'", key="kernel")
+            kp = var[var[kerns[0]].kernel.parent].card if kerns else 1  # type: ignore[union-attr]
+            if kc * kp * ki > MAX_TABLE and ivars:
+                self.err(headers[ivars[-1]]["name_pos"], f"plate '{plate}' needs a link table of {kc * kp * ki} "
+                         f"entries (cell joint {kc} x kernel parent {kp} x instance joint {ki}); the engine allows "
+                         f"{MAX_TABLE}", "use fewer states or fewer variables", key=ivars[-1])
+            for n in model.on_plate(plate):
+                if not channel(n):
+                    continue
+                cellp = [q for q in var[n].parents if var[q].plate == CELL]
+                if cellp:
+                    self.err(at(n, "parents"), f"the reading '{n}' of plate '{plate}' depends on the cell variable(s) "
+                             f"{', '.join(cellp)}; a reading of an instance may depend on the instance's own "
+                             "variables only", f"add a latent variable on plate '{plate}' between them, or make "
+                             f"'{n}' latent", key="parents")
+                elif var[n].kernel is not None and var[n].kernel.radius > 0:
+                    self.err(at(n, "kernel"), f"the reading '{n}' of plate '{plate}' has a kernel; readings of an "
+                             "instance cannot have one", "put the kernel on a latent variable of the plate",
+                             key="kernel")
 
     def check_variable_headers(self, node: Node | None, plates: dict[str, Node | None]) -> dict[str, dict[str, Any]]:
         headers: dict[str, dict[str, Any]] = {}

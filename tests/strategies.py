@@ -102,8 +102,9 @@ def knowledge_models(draw: st.DrawFn) -> GeneratedModel:
         spec: dict[str, Any] = {}
         if i == 0:
             spec["role"] = "target"
-        elif draw(st.booleans()):
-            spec["role"] = draw(st.sampled_from(("target", "latent", "observable")))
+        elif draw(st.booleans()):  # targets live on the cell plate
+            spec["role"] = draw(st.sampled_from(("target", "latent", "observable") if on_cell
+                                                else ("latent", "observable")))
         if not on_cell:
             spec["plate"] = plate
         spec["states"] = list(states[name])
@@ -115,6 +116,13 @@ def knowledge_models(draw: st.DrawFn) -> GeneratedModel:
             spec["kernel"] = {"parent": draw(st.sampled_from(cell_parents)), "type": "gaussian",
                               "sigma": draw(st.floats(0.3, 3.0)), "radius": draw(st.integers(0, 2))}
         variables[name] = spec
+    # a reading of an instance (an observable leaf) depends on the instance's own variables only
+    has_child = {p for spec in variables.values() for p in spec.get("parents", [])}
+    for name in inst_vars:
+        spec = variables[name]
+        if spec.get("role") == "observable" and name not in has_child and \
+                any(p in cell_vars for p in spec.get("parents", [])):
+            spec["role"] = "latent"
     order = draw(st.permutations(names))  # declaration order is free
     data: dict[str, Any] = {"geoplan": 1, "domain": {"name": "generated", "version": "1"}}
     if plate is not None:

@@ -3,10 +3,15 @@
 from .belief import Belief, BPResult, Reading
 from .metrics import accuracy_score, entropy_bits, information_gain, joint_entropy
 from .plan import OnlinePlan, compile_plan, unsupported_reason
+from .cluster import ClusterBelief
+from .cluster_plan import cluster_unsupported_reason
+from .factory import new_belief, engine_for
 
 __all__ = [
     # the online engine
     "Belief", "BPResult", "Reading", "OnlinePlan", "compile_plan", "unsupported_reason",
+    # the general engine and the choice between the two
+    "ClusterBelief", "cluster_unsupported_reason", "new_belief", "engine_for",
     # metrics
     "entropy_bits", "joint_entropy", "information_gain", "accuracy_score",
 ]

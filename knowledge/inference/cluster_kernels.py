@@ -1,0 +1,329 @@
+"""Compiled message rules of the general (cluster) engine (numba, ``cache=True``).
+
+Arrays (see :mod:`knowledge.inference.cluster_plan` and
+:class:`~knowledge.inference.cluster.ClusterBelief`):
+
+- clusters: ``bel[c, x]`` the normalised belief of cell cluster c over its joint state x,
+  ``logloc[c, x]`` its local log factor (prior and local evidence), ``ent[c]`` the entropy
+  of its targets' marginals in bits;
+- factors: ``fh[f]`` host cell, ``fk[f]`` window, ``fp[f]`` cluster variable of the kernel
+  parent (-1: no kernel), ``G[f, x, p]`` the table, ``mh[f, x]`` the message to the host,
+  ``mw[f, j, p]`` the message to the j-th window cell (over the parent's states);
+- edges (a linked list per cell, newest first): ``head[c]``, ``enext[e]``, ``ef[e]`` the
+  factor, ``eslot[e]`` the window position (-1: the host).
+
+The belief of a cell is its local factor times every incoming message:
+
+    b_c(x) ∝ exp(logloc_c(x)) prod_{f: host c} mh_f(x) prod_{(f, j) -> c} mw_fj(p_f(x))
+
+and a mixture factor's messages, computed against the cavities (docs/model.md section 3),
+
+    E_j(x)    = sum_p q_j(p) G(x, p)                      q_j: cavity of window cell j on P
+    mh(x)     = w_h G(x, p(x)) + sum_{j != h} w_j E_j(x)
+    mw_j(p)   = w_j A(p) + C - w_j B_j,   A(p) = sum_x cav_h(x) G(x, p),
+                C = sum_x cav_h(x) mh(x),  B_j = sum_x cav_h(x) E_j(x)
+
+cost O(|N| Kc KP), never O(KP^|N|).  ``propagate`` runs a residual schedule: a factor is
+re-sent when the belief of a cell it touches changed by more than ``tol``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["OK", "IMPOSSIBLE", "recompute", "propagate", "cluster_entropy"]
+
+OK = 0
+IMPOSSIBLE = 1
+_LOG2E = 1.4426950408889634
+_TINY = 1e-280
+
+
+@njit(cache=True)
+def cluster_entropy(b, tidx, cdec, ccard, tmp) -> float:
+    """Sum over the targets of the entropy (bits) of their marginals in joint belief ``b``."""
+    h = 0.0
+    for t in range(tidx.shape[0]):
+        v = tidx[t]
+        k = ccard[v]
+        for s in range(k):
+            tmp[s] = 0.0
+        for x in range(b.shape[0]):
+            tmp[cdec[v, x]] += b[x]
+        for s in range(k):
+            if tmp[s] > 0.0:
+                h -= tmp[s] * np.log(tmp[s])
+    return h * _LOG2E
+
+
+@njit(cache=True)
+def _product(c, skip_f, skip_s, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, out) -> float:
+    """out = exp(logloc_c - max) * every incoming message except (skip_f, skip_s); returns the sum."""
+    kc = out.shape[0]
+    m = -np.inf
+    for x in range(kc):
+        if logloc[c, x] > m:
+            m = logloc[c, x]
+    if m == -np.inf:
+        for x in range(kc):
+            out[x] = 0.0
+        return 0.0
+    for x in range(kc):
+        out[x] = np.exp(logloc[c, x] - m)
+    e = head[c]
+    while e >= 0:
+        f = ef[e]
+        s = eslot[e]
+        if not (f == skip_f and s == skip_s):
+            if s < 0:
+                for x in range(kc):
+                    out[x] *= mh[f, x]
+            else:
+                p = fp[f]
+                for x in range(kc):
+                    out[x] *= mw[f, s, cdec[p, x]]
+            # keep the running product away from underflow
+            big = 0.0
+            for x in range(kc):
+                if out[x] > big:
+                    big = out[x]
+            if big > 0.0 and big < 1e-100:
+                for x in range(kc):
+                    out[x] /= big
+        e = enext[e]
+    tot = 0.0
+    for x in range(kc):
+        tot += out[x]
+    return tot
+
+
+@njit(cache=True)
+def recompute(c, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx, ccard, tmp, out) -> int:
+    """Rebuild ``bel[c]`` from its local factor and messages; refresh ``ent[c]``."""
+    tot = _product(c, -1, -2, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, out)
+    if not (tot > 0.0) or not np.isfinite(tot):
+        return IMPOSSIBLE
+    for x in range(out.shape[0]):
+        bel[c, x] = out[x] / tot
+    ent[c] = cluster_entropy(bel[c], tidx, cdec, ccard, tmp)
+    return OK
+
+
+@njit(cache=True)
+def _cavity_host(f, h, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, out) -> None:
+    """The host's belief without this factor's message (division where it is safe)."""
+    kc = out.shape[0]
+    safe = True
+    for x in range(kc):
+        if mh[f, x] < _TINY:
+            safe = False
+            break
+    if safe:
+        tot = 0.0
+        for x in range(kc):
+            out[x] = bel[h, x] / mh[f, x]
+            tot += out[x]
+    else:
+        tot = _product(h, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, out)
+    if tot > 0.0:
+        for x in range(kc):
+            out[x] /= tot
+
+
+@njit(cache=True)
+def _cavity_parent(f, s, k, p, kp, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, full, q) -> None:
+    """q[:kp]: cavity of window cell k on the parent P (k's belief without message (f, s))."""
+    kc = full.shape[0]
+    for a in range(kp):
+        q[a] = 0.0
+    safe = True
+    for a in range(kp):
+        if mw[f, s, a] < _TINY:
+            safe = False
+    if safe:
+        for x in range(kc):
+            q[cdec[p, x]] += bel[k, x]
+        for a in range(kp):
+            q[a] /= mw[f, s, a]
+    else:
+        _product(k, f, s, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, full)
+        for x in range(kc):
+            q[cdec[p, x]] += full[x]
+    tot = 0.0
+    for a in range(kp):
+        tot += q[a]
+    if tot > 0.0:
+        for a in range(kp):
+            q[a] /= tot
+
+
+@njit(cache=True)
+def update_factor(f, damping, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc, head, enext, ef, eslot,
+                  cdec, bel, cav, full, q, E, newh, neww, changes) -> int:
+    """Recompute factor f's messages against the current cavities and store them.
+
+    ``changes[0]`` receives the largest change of the host message and ``changes[1 + j]``
+    that of window position j (0 where j is not a neighbour).  Returns IMPOSSIBLE when the
+    factor's evidence has probability zero given its cavities (nothing is stored then).
+    """
+    h = fh[f]
+    kid = fk[f]
+    p = fp[f]
+    kp = fkp[f]
+    kc = cav.shape[0]
+    W = win_idx.shape[2]
+    _cavity_host(f, h, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, cav)
+    # w_h G(x, p(x)) and the E_j
+    wh = 0.0
+    for j in range(W):
+        if win_idx[kid, h, j] == h:
+            wh = win_w[kid, h, j]
+    for x in range(kc):
+        newh[x] = wh * G[f, x, cdec[p, x] if p >= 0 else 0]
+    for j in range(W):
+        k = win_idx[kid, h, j]
+        if k < 0 or k == h:
+            continue
+        _cavity_parent(f, j, k, p, kp, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, full, q)
+        wj = win_w[kid, h, j]
+        for x in range(kc):
+            s = 0.0
+            for a in range(kp):
+                s += q[a] * G[f, x, a]
+            E[j, x] = s
+            newh[x] += wj * s
+    C = 0.0
+    for x in range(kc):
+        C += cav[x] * newh[x]
+    if not (C > 0.0) or not np.isfinite(C):
+        return IMPOSSIBLE
+    # window messages
+    for j in range(W + 1):
+        changes[j] = 0.0
+    for j in range(W):
+        k = win_idx[kid, h, j]
+        if k < 0 or k == h:
+            continue
+        wj = win_w[kid, h, j]
+        B = 0.0
+        for x in range(kc):
+            B += cav[x] * E[j, x]
+        tot = 0.0
+        for a in range(kp):
+            A = 0.0
+            for x in range(kc):
+                A += cav[x] * G[f, x, a]
+            v = wj * A + C - wj * B
+            if v < 0.0:
+                v = 0.0
+            neww[j, a] = v
+            tot += v
+        d = 0.0
+        for a in range(kp):
+            v = neww[j, a] / tot
+            if damping > 0.0:
+                v = (1.0 - damping) * v + damping * mw[f, j, a]
+            if abs(v - mw[f, j, a]) > d:
+                d = abs(v - mw[f, j, a])
+            mw[f, j, a] = v
+        changes[1 + j] = d
+    # host message, normalised
+    tot = 0.0
+    for x in range(kc):
+        tot += newh[x]
+    d = 0.0
+    for x in range(kc):
+        v = newh[x] / tot
+        if damping > 0.0:
+            v = (1.0 - damping) * v + damping * mh[f, x]
+        if abs(v - mh[f, x]) > d:
+            d = abs(v - mh[f, x])
+        mh[f, x] = v
+    changes[0] = d
+    return OK
+
+
+@njit(cache=True)
+def propagate(queue, n_queue, inq, max_updates, tol, damping, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w,
+              logloc, head, enext, ef, eslot, cdec, bel, ent, tidx, ccard, scratch_kc, scratch_w, tmp, changes):
+    """Residual schedule: re-send queued factors until no belief moves by more than ``tol``.
+
+    ``queue`` is a ring buffer of capacity ``len(inq)`` holding ``n_queue`` factors from
+    position 0.  Returns (status, updates, factor that failed or -1).
+    """
+    cap = inq.shape[0]
+    cav = scratch_kc[0]
+    full = scratch_kc[1]
+    newh = scratch_kc[2]
+    out = scratch_kc[3]
+    E = scratch_w[0]
+    neww = scratch_w[1]
+    q = tmp[0]
+    tmp2 = tmp[1]
+    W = win_idx.shape[2]
+    start = 0
+    count = n_queue
+    updates = 0
+    while count > 0 and updates < max_updates:
+        f = queue[start]
+        start = (start + 1) % cap
+        count -= 1
+        inq[f] = 0
+        status = update_factor(f, damping, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc, head, enext, ef,
+                               eslot, cdec, bel, cav, full, q, E, newh, neww, changes)
+        updates += 1
+        if status != OK:
+            return IMPOSSIBLE, updates, f
+        h = fh[f]
+        kid = fk[f]
+        for j in range(-1, W):
+            if j < 0:
+                k = h
+                d = changes[0]
+            else:
+                k = win_idx[kid, h, j]
+                if k < 0 or k == h:
+                    continue
+                d = changes[1 + j]
+            if d <= tol:
+                continue
+            st = recompute(k, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx, ccard, tmp2, out)
+            if st != OK:
+                return IMPOSSIBLE, updates, f
+            e = head[k]
+            while e >= 0:
+                g = ef[e]
+                if g != f and inq[g] == 0:
+                    inq[g] = 1
+                    queue[(start + count) % cap] = g
+                    count += 1
+                e = enext[e]
+    # leave the queue empty (a capped run drops what is left; the caller reports it)
+    while count > 0:
+        inq[queue[start]] = 0
+        start = (start + 1) % cap
+        count -= 1
+    return OK, updates, -1
+
+
+@njit(cache=True)
+def instance_table(psi, loglam, out) -> int:
+    """G(x, p) = sum_i psi(x, p, i) exp(loglam(i) - max); returns IMPOSSIBLE if lambda is zero."""
+    ki = loglam.shape[0]
+    m = -np.inf
+    for i in range(ki):
+        if loglam[i] > m:
+            m = loglam[i]
+    if m == -np.inf:
+        return IMPOSSIBLE
+    lam = np.empty(ki)
+    for i in range(ki):
+        lam[i] = np.exp(loglam[i] - m)
+    for x in range(psi.shape[0]):
+        for a in range(psi.shape[1]):
+            s = 0.0
+            for i in range(ki):
+                s += psi[x, a, i] * lam[i]
+            out[x, a] = s
+    return OK

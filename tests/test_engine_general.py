@@ -1,0 +1,169 @@
+"""The general (cluster) engine: exact on kernel-free tilings of any template, the same
+fixed point as the tree engine where both run (docs/model.md section 3).
+
+Random valid knowledge files (tests/strategies.py: several parents, several targets,
+kernels on any cell parent, densities given any cell variable) are tiled with instances,
+repeated readings, surveys and evidence; without kernels every cluster is exact, so the
+engine's marginals equal the brute-force enumeration of tests/oracle.py to 1e-9.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import knowledge
+from knowledge.errors import InferenceError
+from knowledge.inference import Belief, ClusterBelief, new_belief
+from knowledge.names import parse_node_name
+from oracle import enumerate_tiling, read_template
+from strategies import GeneratedModel, knowledge_models, tilings
+
+TOL = 1e-9
+SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def _strip_kernels(generated: GeneratedModel) -> GeneratedModel:
+    data = yaml.safe_load(generated.text)
+    for spec in data["variables"].values():
+        spec.pop("kernel", None)
+    return GeneratedModel(yaml.safe_dump(data, sort_keys=False), data)
+
+
+def _belief_for(model, tiling, evidence) -> ClusterBelief:
+    b = ClusterBelief(model, tiling.rows, tiling.cols)
+    for (plate, cell), n in sorted(tiling.instances.items()):
+        b.add_instances(plate, cell, n)
+    for (plate, cell), n in tiling.surveys.items():
+        b.survey(plate, cell, n, found=tiling.instances.get((plate, cell), 0))
+    for name, state in evidence.items():
+        node = parse_node_name(name)
+        b.update(node.variable, node.cell, state, instance=node.instance)
+    return b
+
+
+def _compare(b: ClusterBelief, model, expected) -> float:
+    worst = 0.0
+    for name, dist in expected.marginals.items():
+        node = parse_node_name(name)
+        var = model.variables[node.variable]
+        if var.role == "observable" and not model.children[node.variable]:
+            continue  # a reading copy that was not observed
+        got = b.marginal(node.variable, node.cell, node.instance)
+        want = np.array([dist[s] for s in var.states])
+        worst = max(worst, float(np.abs(got - want).max()))
+    return worst
+
+
+@SETTINGS
+@given(knowledge_models(), st.data())
+def test_cluster_engine_equals_enumeration_without_kernels(generated: GeneratedModel, data: st.DataObject) -> None:
+    generated = _strip_kernels(generated)
+    model = knowledge.loads(generated.text)
+    tiling, evidence = data.draw(tilings(generated), label="tiling and evidence")
+    expected = enumerate_tiling(read_template(generated.text), tiling, evidence)
+    if expected.p_evidence <= 1e-300:
+        with pytest.raises(InferenceError):
+            _belief_for(model, tiling, evidence)
+        return
+    b = _belief_for(model, tiling, evidence)
+    assert _compare(b, model, expected) <= TOL
+
+
+def _mars_like_evidence(b, rng, rows, cols):
+    for r in range(rows):
+        for c in range(cols):
+            for _ in range(int(rng.integers(1, 4))):
+                i = b.add_instance("rock", (r, c))
+                b.update_view((r, c), {"Z_colour": int(rng.integers(3)), "Z_size": int(rng.integers(3)),
+                                       "Z_circularity": int(rng.integers(3))}, instance=i)
+            b.update("U", (r, c), int(rng.integers(3)))
+
+
+@pytest.mark.parametrize("size", [2, 3])
+def test_tree_and_cluster_engines_reach_the_same_fixed_point_on_mars(size: int) -> None:
+    model = knowledge.load("domains/mars")
+    rng1, rng2 = np.random.default_rng(size), np.random.default_rng(size)
+    tree, cluster = Belief(model, size, size), ClusterBelief(model, size, size)
+    _mars_like_evidence(tree, rng1, size, size)
+    _mars_like_evidence(cluster, rng2, size, size)
+    assert tree.refine(tol=1e-12, max_iter=5000).converged
+    cluster.refine(tol=1e-12, max_iter=5000)
+    assert np.abs(tree.marg - cluster.marg).max() < 1e-8
+    assert abs(tree.entropy() - cluster.entropy()) < 1e-7
+    assert np.abs(tree.marginal("R", (0, 0), 0) - cluster.marginal("R", (0, 0), 0)).max() < 1e-8
+
+
+def test_flat_readings_change_nothing_and_order_does_not_matter() -> None:
+    model = knowledge.load("domains/mars")
+    rng = np.random.default_rng(5)
+    b = ClusterBelief(model, 3, 3)
+    _mars_like_evidence(b, rng, 3, 3)
+    h = b.entropy()
+    assert b.update("Z_colour", (1, 1), [0.3, 0.3, 0.3], instance=0) == 0.0
+    assert b.update("U", (0, 0), [1.0, 1.0, 1.0]) == 0.0
+    assert abs(b.entropy() - h) <= 1e-12
+    # the same readings in another order reach the same converged belief
+    reads = [((r, c), int(rng.integers(3))) for r in range(3) for c in range(3)]
+    x = ClusterBelief(model, 3, 3)
+    y = ClusterBelief(model, 3, 3)
+    for cell, v in reads:
+        x.update("U", cell, v)
+    for cell, v in reversed(reads):
+        y.update("U", cell, v)
+    assert np.abs(x.marg - y.marg).max() < 1e-4
+
+
+def test_underflow_is_not_impossible() -> None:
+    model = knowledge.load("domains/mars")
+    b = ClusterBelief(model, 1, 1)
+    i = b.add_instance("rock", (0, 0))
+    for _ in range(400):
+        b.update("Z_colour", (0, 0), "dark", instance=i)
+    b.update("F_colour", (0, 0), [0.0, 1.0, 1.0], instance=i)  # true probability about 1e-430
+    assert np.isfinite(b.entropy())
+    b.update("B", (0, 0), [1e-200, 1.0, 1.0])
+    b.update("B", (0, 0), [1e-200, 1.0, 1.0])
+    m = b.marginal("B", (0, 0))
+    assert m[0] < 1e-300 and abs(m.sum() - 1) < 1e-12
+
+
+def test_impossible_evidence_raises_and_changes_nothing() -> None:
+    model = knowledge.load("domains/mars")
+    b = ClusterBelief(model, 2, 2)
+    i = b.add_instance("rock", (0, 0))
+    b.update("F_colour", (0, 0), "dark", instance=i)
+    before = b.to_arrays()
+    with pytest.raises(InferenceError, match="probability zero"):
+        b.update("F_colour", (0, 0), "light", instance=i)
+    after = b.to_arrays()
+    for k in before:
+        assert np.array_equal(before[k], after[k]), k
+
+
+def test_trial_restores_and_copy_is_independent() -> None:
+    model = knowledge.load("domains/mars")
+    b = ClusterBelief(model, 3, 3)
+    _mars_like_evidence(b, np.random.default_rng(2), 3, 3)
+    saved = {k: v.copy() for k, v in b.to_arrays().items()}
+    with b.trial():
+        j = b.add_instance("rock", (2, 2))
+        b.update_view((2, 2), {"Z_colour": 0, "Z_size": 2}, instance=j)
+        b.update("U", (1, 2), 2)
+    for k, v in b.to_arrays().items():
+        assert np.array_equal(v, saved[k]), k
+    c = b.copy()
+    c.update("U", (0, 0), 0)
+    for k, v in b.to_arrays().items():
+        assert np.array_equal(v, saved[k]), k
+    restored = ClusterBelief.from_arrays(model, b.to_arrays())
+    assert np.array_equal(restored.bel, b.bel)
+
+
+def test_new_belief_picks_the_engine() -> None:
+    mars = knowledge.load("domains/mars")
+    assert isinstance(new_belief(mars, 2, 2), Belief)
+    assert isinstance(new_belief(mars, 2, 2, engine="cluster"), ClusterBelief)
