@@ -762,7 +762,7 @@ class ClusterBelief:
                "eslot": self.eslot[:n_e], "registry": np.array(json.dumps(reg))}
         for pl, lam in self._lam.items():
             out[f"lam_{pl}"] = lam[: len(self._inst_f[pl])]
-        return out
+        return {k: np.array(v, copy=True) for k, v in out.items()}
 
     @classmethod
     def from_arrays(cls, model: KnowledgeModel, arrays: Mapping[str, np.ndarray]) -> "ClusterBelief":
