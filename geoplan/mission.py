@@ -215,7 +215,7 @@ class _MissionChecker:
         out: dict[str, SensorSpec] = {}
         for name, sn in (m or {}).items():
             sm = self.mapping(sn, f"sensor '{name}'", ("reads", "kind", "cost", "footprint", "detection",
-                                                      "false_detection"), ("reads", "kind", "cost"))
+                                                      "false_detection", "cell_coverage"), ("reads", "kind", "cost"))
             if sm is None:
                 continue
             reads = self.text(sm.get("reads"), "reads")
@@ -241,8 +241,9 @@ class _MissionChecker:
                                    self.number(fm.get("offset"), "offset", None, None, False, 0.0) or 0.0)
             det = self.number(sm.get("detection"), "detection", 0, 1, False, 1.0)
             fd = self.number(sm.get("false_detection"), "false_detection", 0, 1, False, 0.0)
+            cc = self.number(sm.get("cell_coverage"), "cell_coverage", 1e-9, 1, False, 0.5)
             out[name] = SensorSpec(name, reads, kind, float(cost or 0.0), fp, float(det if det is not None else 1.0),
-                                   float(fd or 0.0))
+                                   float(fd or 0.0), float(cc if cc is not None else 0.5))
         return out
 
     def pattern(self, node: Node | None, motions: dict[str, Motion], sensors: dict[str, SensorSpec]) -> list[Action]:

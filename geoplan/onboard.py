@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from knowledge.inference import Belief
+from knowledge.inference import new_belief
 
 from .mission import Mission
 from .planners import MissionState, PlannerError, make_planner
@@ -26,7 +26,7 @@ __all__ = ["init_state", "plan_step", "observe_step", "find_action"]
 
 def init_state(mission: Mission, path: str | Path, seed: int = 0, budget: float | None = None) -> RoverState:
     """Create the state file of a new mission (the planner's randomness from ``seed``, as in simulate)."""
-    belief = Belief(mission.model, mission.rows, mission.cols, capacity=1024)
+    belief = new_belief(mission.model, mission.rows, mission.cols, capacity=1024)
     rmap = RoverMap(mission.rows, mission.cols, mission.subgrid)
     rng = mission_rngs(seed)["planner"]
     state = RoverState(belief, rmap, float(mission.budget if budget is None else budget), dict(rng.bit_generator.state),
@@ -88,7 +88,7 @@ def find_action(mission: Mission, name: str) -> Action:
 
 
 def observe_step(mission: Mission, path: str | Path, pose_before: Pose, action: Action,
-                 obs: Observation | None, truth: np.ndarray | None = None) -> dict[str, Any]:
+                 obs: Observation | None, truth: np.ndarray | dict[str, np.ndarray] | None = None) -> dict[str, Any]:
     """Fold the reading that ``action`` produced into the saved state; append and return its log entry."""
     state = load_state(path, mission)
     if not action_mask(pose_before, [action], mission.rows, mission.cols, state.budget, mission.costs,
@@ -103,10 +103,12 @@ def observe_step(mission: Mission, path: str | Path, pose_before: Pose, action: 
             raise StateError(f"the reading comes from sensor '{obs.sensor}' but the action '{action.name}' "
                              f"reads {action.sensor or 'nothing'}")
         assimilate(state.belief, state.rmap, obs)
+        state.belief.converge()  # the converged belief, as in simulate (docs/model.md section 3)
     cost = mission.cost(action)
     state.budget -= cost
+    truths = None if truth is None else (truth if isinstance(truth, dict) else {state.belief.target: truth})
     entry = log_entry(len(state.log) + 1, pose, action.name, cost, state.budget, obs, state.belief,
-                      state.initial_entropy, truth)
+                      state.initial_entropy, truths)
     state.log.append(entry)
     save_state(state, path)
     return entry

@@ -103,9 +103,9 @@ def run_query(source: str | Path | KnowledgeModel, evidence: dict[str, str], tar
     model = source if isinstance(source, KnowledgeModel) else load_source(source)
     tiled = build_network_for_query(model, [*evidence, *targets], grid, instances)
     if engine != "exact":
-        from knowledge.inference import unsupported_reason
+        from knowledge.inference import cluster_unsupported_reason
 
-        reason = unsupported_reason(model)
+        reason = cluster_unsupported_reason(model)
         if reason is None:
             return _compact_query(model, tiled, evidence, targets, grid, engine)
         if engine == "online":
@@ -116,11 +116,11 @@ def run_query(source: str | Path | KnowledgeModel, evidence: dict[str, str], tar
 
 def _compact_query(model: KnowledgeModel, tiled: TiledNetwork | None, evidence: dict[str, str],
                    targets: list[str], grid: tuple[int, int] | None, engine: str) -> dict[str, dict[str, float]]:
-    from knowledge.inference import Belief
+    from knowledge.inference import new_belief
     from knowledge.inference.evidence import apply_evidence, marginal_by_name
 
     rows, cols = grid if grid is not None else (1, 1)
-    belief = Belief(model, rows, cols)
+    belief = new_belief(model, rows, cols)
     if tiled is not None:
         for (plate, cell), n in tiled.instances.items():
             while belief.n_instances(plate, cell) < n:

@@ -33,8 +33,10 @@ __all__ = ["SensorSpec", "RoverMap", "Observation", "InstanceReading", "Coverage
 class SensorSpec:
     """A sensor of a mission: which knowledge sensor it is, what it covers and what it costs.
 
-    ``kind`` is ``footprint`` (a remote sensor reading the instances inside ``footprint``) or
-    ``local`` (reading the cell variables of the rover's own cell).
+    ``kind`` is ``footprint`` (a remote sensor reading the instances inside ``footprint``, and
+    the cell variables of every location cell under it) or ``local`` (reading the cell
+    variables of the rover's own cell).  A cell under a footprint is read when at least
+    ``cell_coverage`` of its sub-cells lie inside (docs/model.md section 4).
     """
 
     name: str
@@ -44,6 +46,7 @@ class SensorSpec:
     footprint: Footprint | None = None
     detection: float = 1.0
     false_detection: float = 0.0
+    cell_coverage: float = 0.5
 
 
 @dataclass
@@ -143,6 +146,8 @@ class Observation:
     covered: np.ndarray | None = None
     instances: list[InstanceReading] = field(default_factory=list)
     cell_values: dict[str, int] = field(default_factory=dict)
+    #: readings of cell variables of the cells under a footprint: ((row, col), variable, state)
+    cell_readings: list[tuple[tuple[int, int], str, int]] = field(default_factory=list)
 
     def summary(self) -> dict:
         """A JSON-ready summary for the mission log."""
@@ -152,6 +157,8 @@ class Observation:
         if self.searched or self.instances:
             out["instances"] = len(self.instances)
             out["new_subcells"] = int(sum(self.searched.values()))
+        if self.cell_readings:
+            out["cells_read"] = len(self.cell_readings)
         return out
 
 
@@ -164,6 +171,7 @@ def observation_to_json(obs: Observation) -> dict:
         "instances": [{"plate": i.plate, "pos": list(i.pos), "cell": list(i.cell), "values": i.values}
                       for i in obs.instances],
         "cell_values": obs.cell_values,
+        "cell_readings": [[list(c), v, int(x)] for c, v, x in obs.cell_readings],
     }
 
 
@@ -177,6 +185,7 @@ def observation_from_json(data: dict) -> Observation:
             [InstanceReading(i["plate"], (int(i["pos"][0]), int(i["pos"][1])), (int(i["cell"][0]), int(i["cell"][1])),
                              {k: int(v) for k, v in i["values"].items()}) for i in data.get("instances", [])],
             {k: int(v) for k, v in data.get("cell_values", {}).items()},
+            [((int(c[0]), int(c[1])), str(v), int(x)) for c, v, x in data.get("cell_readings", [])],
         )
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         from knowledge.errors import GeoplanError
@@ -186,6 +195,17 @@ def observation_from_json(data: dict) -> Observation:
 
 def _readings_of(model: KnowledgeModel, sensor: str, plate: str) -> list[str]:
     return [r for r in model.sensors[sensor].readings if model.variables[r].plate == plate]
+
+
+def read_cells(spec: SensorSpec, sub: np.ndarray, subgrid: int, cols: int) -> list[tuple[int, int]]:
+    """The location cells a footprint reads: at least ``cell_coverage`` of their sub-cells in
+    view (``sub``: the sub-cells in view, shape (n, 2) as (sx, sy)); row-major order."""
+    if not len(sub):
+        return []
+    flat = (sub[:, 1] // subgrid) * cols + sub[:, 0] // subgrid
+    cells, counts = np.unique(flat, return_counts=True)
+    need = spec.cell_coverage * subgrid * subgrid - 1e-9
+    return [divmod(int(f), cols) for f, n in zip(cells, counts) if n >= need]
 
 
 @dataclass
@@ -218,6 +238,19 @@ def coverage(spec: SensorSpec, pose: Pose, rmap: RoverMap) -> Coverage:
     return Coverage(sub, cells, new)
 
 
+def _reading_probs(world: World, v, cell: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    """P(reading | the true states of its parents in ``cell``); a kernel parent is taken from a
+    window cell drawn with the kernel weights (docs/model.md section 2)."""
+    idx = []
+    for p in v.parents:
+        src = cell
+        if v.kernel is not None and v.kernel.radius > 0 and v.kernel.parent == p:
+            cells, w = v.kernel.window(cell, world.rows, world.cols)
+            src = cells[int(rng.choice(len(cells), p=w))]
+        idx.append(int(world.cells[p][src]))
+    return np.asarray(v.table[(slice(None),) + tuple(idx)], dtype=float)
+
+
 def observe_world(world: World, spec: SensorSpec, pose: Pose, rmap: RoverMap, rng: np.random.Generator) -> Observation:
     """A reading of the ground truth (readings drawn through the sensor models)."""
     model = world.model
@@ -227,14 +260,18 @@ def observe_world(world: World, spec: SensorSpec, pose: Pose, rmap: RoverMap, rn
             v = model.variables[r]
             if v.plate != CELL:
                 continue
-            parent = v.parents[0]
-            x = world.cells[parent][pose.cell]
-            obs.cell_values[r] = int(rng.choice(v.card, p=v.table[:, x]))
+            obs.cell_values[r] = int(rng.choice(v.card, p=_reading_probs(world, v, pose.cell, rng)))
         return obs
     cov = coverage(spec, pose, rmap)
     sub, per_cell = cov.subcells, cov.new
     obs.searched = {c: len(s) for c, s in per_cell.items()}
     obs.covered = sub
+    creads = _readings_of(model, spec.reads, CELL)
+    if creads:
+        for cell in read_cells(spec, sub, rmap.subgrid, rmap.cols):
+            for r in creads:
+                v = model.variables[r]
+                obs.cell_readings.append((cell, r, int(rng.choice(v.card, p=_reading_probs(world, v, cell, rng)))))
     for plate, table in world.instances.items():
         reads = _readings_of(model, spec.reads, plate)
         if not reads or not len(sub):
@@ -271,6 +308,8 @@ def assimilate(belief: Belief, rmap: RoverMap, obs: Observation) -> float:
     dh = 0.0
     for r, value in obs.cell_values.items():
         dh += belief.update(r, obs.cell, value)
+    for cell, r, value in obs.cell_readings:
+        dh += belief.update(r, cell, value)
     # the density evidence counts the instances found in sub-cells searched for the first time
     # (with imperfect detection a rock missed before may turn up in one searched already)
     found: dict[tuple[str, tuple[int, int]], int] = {}
@@ -314,6 +353,13 @@ def observe_belief(belief: Belief, rmap: RoverMap, spec: SensorSpec, pose: Pose,
         cov = coverage(spec, pose, rmap)
     sub, per_cell, touched = cov.subcells, cov.new, cov.cells
     obs.searched = {c: len(s) for c, s in per_cell.items()}
+    creads = [r for r in model.sensors[spec.reads].readings if model.variables[r].plate == CELL]
+    if creads:
+        for cell in read_cells(spec, sub, rmap.subgrid, rmap.cols):
+            for r in creads:
+                value = belief.sample_readings(cell, [r], rng)[r]
+                obs.cell_readings.append((cell, r, value))
+                dh += belief.update(r, cell, value)
     for plate in model.instance_plates:
         reads = _readings_of(model, spec.reads, plate)
         if not reads:
@@ -327,7 +373,7 @@ def observe_belief(belief: Belief, rmap: RoverMap, spec: SensorSpec, pose: Pose,
             members.append((cell, rmap.known[(plate, pos[0], pos[1])]))
             positions.append(pos)
         cells = list(per_cell)
-        if plate in belief.plan.density_target and cells:
+        if belief.has_density(plate) and cells:
             counts = belief.sample_instance_counts(plate, cells, [len(per_cell[c]) for c in cells], rng)
         else:
             counts = np.zeros(len(cells), dtype=np.int64)

@@ -13,7 +13,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from knowledge.inference import Belief, accuracy_score
+from knowledge.inference import AnyBelief, accuracy_score, new_belief
 
 from .mission import Mission
 from .planners import MissionState, PlannerError, make_planner
@@ -21,7 +21,7 @@ from .rover import Pose, action_mask, apply_motion
 from .sensors import Observation, RoverMap, assimilate, observe_world
 from .world import World, generate_world
 
-__all__ = ["MissionResult", "run_mission", "mission_rngs", "start_pose", "log_entry"]
+__all__ = ["MissionResult", "run_mission", "mission_rngs", "start_pose", "log_entry", "accuracy", "true_targets"]
 
 
 @dataclass
@@ -31,7 +31,7 @@ class MissionResult:
     log: dict[str, Any]
     timings: dict[str, Any]
     world: World
-    belief: Belief
+    belief: AnyBelief
     rmap: RoverMap
     path: list[Pose] = field(default_factory=list)
     observations: list[Observation | None] = field(default_factory=list)
@@ -61,8 +61,18 @@ def _round(x: float) -> float:
     return float(f"{x:.12g}")
 
 
+def accuracy(belief: AnyBelief, truth: dict[str, np.ndarray]) -> float:
+    """The accuracy score summed over every target: sum_n b_n(true state of T_n) (docs/model.md section 4)."""
+    return sum(accuracy_score(belief.marginals_flat(t), truth[t].reshape(-1)) for t in belief.targets)
+
+
+def true_targets(world: World, belief: AnyBelief) -> dict[str, np.ndarray]:
+    """The true state of every target, shape (rows, cols) each."""
+    return {t: world.truth(t) for t in belief.targets}
+
+
 def log_entry(step: int, pose: Pose, action_name: str, cost: float, budget_left: float, obs: Observation | None,
-              belief: Belief, h0: float, truth: np.ndarray | None) -> dict[str, Any]:
+              belief: AnyBelief, h0: float, truth: dict[str, np.ndarray] | None) -> dict[str, Any]:
     """One step of the mission log (accuracy only where the truth is known)."""
     entry: dict[str, Any] = {
         "step": step, "pose": [pose.x, pose.y, pose.heading], "action": action_name, "cost": cost,
@@ -71,7 +81,7 @@ def log_entry(step: int, pose: Pose, action_name: str, cost: float, budget_left:
         "information_gain": _round(h0 - belief.entropy()),
     }
     if truth is not None:
-        entry["accuracy"] = _round(accuracy_score(belief.marg, truth.reshape(-1)))
+        entry["accuracy"] = _round(accuracy(belief, truth))
     return entry
 
 
@@ -82,18 +92,18 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
     rngs = mission_rngs(seed)
     world = generate_world(mission.model, mission.rows, mission.cols, mission.subgrid, rngs["world"], mission.regions)
     pose = start_pose(mission, rngs["start"])
-    belief = Belief(mission.model, mission.rows, mission.cols, capacity=1024)
+    belief = new_belief(mission.model, mission.rows, mission.cols, capacity=1024)
     rmap = RoverMap(mission.rows, mission.cols, mission.subgrid)
     agent = make_planner(planner, mission, rngs["planner"], **(options or {}))
-    target = belief.target
-    truth = world.truth(target)
+    targets = belief.targets
+    truth = true_targets(world, belief)
     h0 = belief.entropy()
     budget = mission.budget
     steps: list[dict[str, Any]] = []
     times: list[float] = []
     path = [pose]
     observations = []
-    history = [belief.marg.copy()]
+    history = [belief.marginals_flat()]
     state = MissionState(mission, pose, budget, belief, rmap, 0)
     while state.mask().any():
         t = time.perf_counter()
@@ -109,11 +119,12 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
         if action.sensor is not None:
             obs = observe_world(world, mission.sensors[action.sensor], pose, rmap, rngs["sensors"])
             assimilate(belief, rmap, obs)
+            belief.converge()  # the mission holds the converged belief (docs/model.md section 3)
         observations.append(obs)
         budget -= cost
         agent.update(action, obs if obs is not None else Observation("none", pose.cell))
         path.append(pose)
-        history.append(belief.marg.copy())
+        history.append(belief.marginals_flat())
         entry = log_entry(len(steps) + 1, pose, action.name, cost, budget, obs, belief, h0, truth)
         if hasattr(agent, "diagnostics"):
             diag = agent.diagnostics()
@@ -126,13 +137,14 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
         state = MissionState(mission, pose, budget, belief, rmap, len(steps))
     log = {
         "mission": mission.name, "planner": planner, "options": options or {}, "seed": seed,
-        "budget": mission.budget, "grid": [mission.rows, mission.cols], "target": target,
+        "budget": mission.budget, "grid": [mission.rows, mission.cols],
+        "target": targets[0] if len(targets) == 1 else targets,
         "start": [path[0].x, path[0].y, path[0].heading], "initial_entropy": _round(h0), "steps": steps,
         "final": {
             "steps": len(steps), "budget_spent": _round(mission.budget - budget),
             "information_gain": _round(h0 - belief.entropy()),
-            "accuracy": _round(accuracy_score(belief.marg, truth.reshape(-1))),
-            "uniform_accuracy": _round(truth.size / len(belief.plan.prior)),
+            "accuracy": _round(accuracy(belief, truth)),
+            "uniform_accuracy": _round(sum(truth[t].size / mission.model.variables[t].card for t in targets)),
             "instances_seen": len(rmap.known),
         },
     }

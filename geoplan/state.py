@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from knowledge.errors import GeoplanError
-from knowledge.inference import Belief
+from knowledge.inference import AnyBelief, Belief, ClusterBelief
 
 from .files import WriteError, atomic_write
 from .mission import Mission
@@ -39,11 +39,14 @@ class StateError(GeoplanError, ValueError):
     """A state file is missing, unreadable or belongs to another mission."""
 
 
+#: Format version of state files; other versions are refused with a message.
+STATE_FORMAT = 2
+
 @dataclass
 class RoverState:
     """Everything the rover carries from one step to the next."""
 
-    belief: Belief
+    belief: AnyBelief
     rmap: RoverMap
     budget: float
     planner_rng: dict[str, Any]
@@ -59,6 +62,7 @@ def save_state(state: RoverState, path: str | Path) -> None:
     """Write ``state`` to ``path`` (written to a temporary file first, so no work is lost)."""
     p = Path(path)
     meta = {
+        "format": STATE_FORMAT, "engine": state.belief.engine,
         "mission": state.mission, "fingerprint": state.fingerprint, "budget": state.budget, "planner_rng": state.planner_rng,
         "planner_state": state.planner_state, "log": state.log, "initial_entropy": state.initial_entropy,
         "map": {"rows": state.rmap.rows, "cols": state.rmap.cols, "subgrid": state.rmap.subgrid,
@@ -86,12 +90,20 @@ def load_state(path: str | Path, mission: Mission) -> RoverState:
         saved_for = (meta["mission"], meta.get("fingerprint", ""))
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
         raise StateError(f"{p}: not a geoplan state file, or a damaged one ({type(exc).__name__}: {exc})") from None
+    version = meta.get("format", 1)
+    if version != STATE_FORMAT:
+        raise StateError(f"{p}: this state file has format {version}; this version of geoplan reads format "
+                         f"{STATE_FORMAT} only (its belief is kept differently): finish the mission with the "
+                         "geoplan that started it, or start a new state with 'geoplan init'")
     if saved_for[0] != mission.name:
         raise StateError(f"{p}: this state belongs to mission '{meta['mission']}', not '{mission.name}'")
     if saved_for[1] and saved_for[1] != fingerprint(mission):
         raise StateError(f"{p}: this state was made for another grid or other knowledge than mission "
                          f"'{mission.name}' has now; start a new one with 'geoplan init'")
-    belief = Belief.from_arrays(mission.model, {k[len("belief_"):]: v for k, v in arrays.items()
+    engine = {"tree": Belief, "cluster": ClusterBelief}.get(meta.get("engine", ""))
+    if engine is None:
+        raise StateError(f"{p}: unknown belief engine {meta.get('engine')!r} in the state file")
+    belief = engine.from_arrays(mission.model, {k[len("belief_"):]: v for k, v in arrays.items()
                                                 if k.startswith("belief_")})
     m = meta["map"]
     rmap = RoverMap(m["rows"], m["cols"], m["subgrid"])  # its __post_init__ sets up an empty map

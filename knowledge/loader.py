@@ -403,7 +403,7 @@ class _Checker:
                          key="role")
         cell_vars = [n for n, v in var.items() if v.plate == CELL and not channel(n)]
         kc = int(np.prod([var[n].card for n in cell_vars])) if cell_vars else 1
-        if kc > MAX_CLUSTER:
+        if kc > MAX_CLUSTER and model.targets:  # a network without targets is for queries, not missions
             last = cell_vars[-1]
             self.err(headers[last]["name_pos"], f"the latent variables of one cell ({', '.join(cell_vars)}) have "
                      f"{kc} joint states; the engine solves each cell exactly and allows at most {MAX_CLUSTER}",
@@ -418,7 +418,7 @@ class _Checker:
             ivars = [n for n in model.on_plate(plate) if not channel(n)]
             ki = int(np.prod([var[n].card for n in ivars])) if ivars else 1
             kerns = [n for n in ivars if var[n].kernel is not None and var[n].kernel.radius > 0]
-            if ki > MAX_CLUSTER and ivars:
+            if ki > MAX_CLUSTER and ivars and model.targets:
                 self.err(headers[ivars[-1]]["name_pos"], f"the latent variables of one '{plate}' "
                          f"({', '.join(ivars)}) have {ki} joint states; the engine allows at most {MAX_CLUSTER}",
                          "use fewer states or fewer variables on the plate", key=ivars[-1])
@@ -426,7 +426,7 @@ class _Checker:
                 self.err(at(extra, "kernel"), f"plate '{plate}' already has a kernel (on '{kerns[0]}'); the engine "
                          "allows one kernel per instance plate", f"remove the kernel of '{extra}'", key="kernel")
             kp = var[var[kerns[0]].kernel.parent].card if kerns else 1  # type: ignore[union-attr]
-            if kc * kp * ki > MAX_TABLE and ivars:
+            if kc * kp * ki > MAX_TABLE and ivars and model.targets and kc <= MAX_CLUSTER and ki <= MAX_CLUSTER:
                 self.err(headers[ivars[-1]]["name_pos"], f"plate '{plate}' needs a link table of {kc * kp * ki} "
                          f"entries (cell joint {kc} x kernel parent {kp} x instance joint {ki}); the engine allows "
                          f"{MAX_TABLE}", "use fewer states or fewer variables", key=ivars[-1])
@@ -435,10 +435,13 @@ class _Checker:
                     continue
                 cellp = [q for q in var[n].parents if var[q].plate == CELL]
                 if cellp:
-                    self.err(at(n, "parents"), f"the reading '{n}' of plate '{plate}' depends on the cell variable(s) "
-                             f"{', '.join(cellp)}; a reading of an instance may depend on the instance's own "
-                             "variables only", f"add a latent variable on plate '{plate}' between them, or make "
-                             f"'{n}' latent", key="parents")
+                    pos = at(n, "parents")
+                    line, col = (pos.line, pos.column) if hasattr(pos, "line") else pos
+                    self.diags.warning(line, col, f"the observable '{n}' of plate '{plate}' depends on the cell "
+                                       f"variable(s) {', '.join(cellp)}, so the engine keeps it inside each instance: "
+                                       "a second reading of the same instance multiplies in as evidence on the same "
+                                       "copy", f"add a latent variable on plate '{plate}' between them if '{n}' is "
+                                       "read repeatedly", key="parents")
                 elif var[n].kernel is not None and var[n].kernel.radius > 0:
                     self.err(at(n, "kernel"), f"the reading '{n}' of plate '{plate}' has a kernel; readings of an "
                              "instance cannot have one", "put the kernel on a latent variable of the plate",

@@ -112,7 +112,8 @@ def knowledge_models(draw: st.DrawFn) -> GeneratedModel:
             spec["parents"] = parents
         spec.update(draw(_table(states[name], [states[p] for p in parents])))
         cell_parents = [p for p in parents if p in cell_vars]
-        if cell_parents and draw(st.booleans()):
+        one_per_plate = on_cell or not any("kernel" in variables[q] for q in inst_vars if q in variables)
+        if cell_parents and one_per_plate and draw(st.booleans()):  # one kernel per instance plate
             spec["kernel"] = {"parent": draw(st.sampled_from(cell_parents)), "type": "gaussian",
                               "sigma": draw(st.floats(0.3, 3.0)), "radius": draw(st.integers(0, 2))}
         variables[name] = spec

@@ -52,6 +52,8 @@ def supported(mission: Mission, belief) -> bool:
     """Whether :func:`rollout` plays this mission exactly like the Python rollout: it draws
     instance counts but leaves out the density evidence, which only a density that depends
     on the target carries."""
+    if getattr(belief, "engine", "") != "tree":
+        return False
     return all(np.all(d == d[0]) for d in belief.plan.density_target.values())
 
 

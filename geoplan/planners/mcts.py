@@ -23,6 +23,8 @@ after H actions beyond the tree instead of spending the whole budget).  Random r
 
 from __future__ import annotations
 
+import logging
+
 import math
 import time
 from dataclasses import dataclass, field
@@ -34,6 +36,8 @@ from ..mission import Mission
 from ..rover import Action, Pose, action_mask, apply_motion
 from ..sensors import Observation, coverage, observe_belief
 from .base import MissionState, PlannerError, register_planner
+
+log = logging.getLogger(__name__)
 
 __all__ = ["Node", "MCTSPlanner", "ucb", "rollout_reward"]
 
@@ -160,6 +164,8 @@ class MCTSPlanner:
         self._pool: Any = None
         # the random rollout runs compiled (geoplan.planners._rollout); the informed one in Python
         self.compiled = bool(compiled) and rollout == "random"
+        self._warned = False
+        self.rollout_mode = "compiled" if self.compiled else "python"
         self.root: Node | None = None
         self.last_iterations = 0
         self.last_report: list[dict] = []
@@ -203,6 +209,11 @@ class MCTSPlanner:
         m = state.mission
         start = time.perf_counter()
         compiled = self.compiled and _rollout.supported(m, state.belief)
+        if self.compiled and not compiled and not self._warned:
+            self._warned = True
+            log.warning("MCTS: compiled rollouts need the tree engine and a density that does not depend on the "
+                        "target; this mission runs Python rollouts (much slower)")
+        self.rollout_mode = "compiled" if compiled else "python"
         run = self._compiled_rollout(state, rng) if compiled else None
         avail: dict[tuple[int, int, int, float], list[int]] = {}  # available actions by node state
         cp = self.cp
@@ -291,7 +302,7 @@ class MCTSPlanner:
 
     def diagnostics(self) -> dict:
         """Iterations of the last decision and its root children (visits, mean reward, UCB)."""
-        return {"iterations": self.last_iterations, "root": self.last_report}
+        return {"iterations": self.last_iterations, "root": self.last_report, "rollout": self.rollout_mode}
 
 
 register_planner("mcts", MCTSPlanner)

@@ -5,13 +5,13 @@ from .metrics import accuracy_score, entropy_bits, information_gain, joint_entro
 from .plan import OnlinePlan, compile_plan, unsupported_reason
 from .cluster import ClusterBelief
 from .cluster_plan import cluster_unsupported_reason
-from .factory import new_belief, engine_for
+from .factory import AnyBelief, engine_for, new_belief
 
 __all__ = [
     # the online engine
     "Belief", "BPResult", "Reading", "OnlinePlan", "compile_plan", "unsupported_reason",
     # the general engine and the choice between the two
-    "ClusterBelief", "cluster_unsupported_reason", "new_belief", "engine_for",
+    "ClusterBelief", "cluster_unsupported_reason", "new_belief", "engine_for", "AnyBelief",
     # metrics
     "entropy_bits", "joint_entropy", "information_gain", "accuracy_score",
 ]

@@ -227,6 +227,26 @@ class Belief:
         """Joint entropy of the targets in bits (the sum of the marginal entropies)."""
         return float(self.ent.sum())
 
+    engine = "tree"
+
+    @property
+    def targets(self) -> list[str]:
+        return [self.plan.target]
+
+    def marginals_flat(self, target: str | None = None) -> np.ndarray:
+        """Marginals of the target, shape (rows * cols, K)."""
+        if target not in (None, self.plan.target):
+            raise InferenceError(f"'{target}' is not the target of this belief ({self.plan.target})")
+        return self.marg.copy()
+
+    def has_density(self, plate: str) -> bool:
+        """Whether unseen instances of ``plate`` can be sampled (the plate has a density model)."""
+        return plate in self.plan.density_target
+
+    def __repr__(self) -> str:
+        return (f"<Belief {self.model.name} {self.rows}x{self.cols}: target {self.plan.target}, "
+                f"{self.n_copies} unit copies, entropy {self.entropy():.2f} bits>")
+
     def n_instances(self, plate: str, cell: Cell) -> int:
         return len(self._instances.get((plate, self._cell(cell)), []))
 
@@ -365,6 +385,9 @@ class Belief:
             if variable not in self.model.variables:
                 raise InferenceError(f"unknown variable '{variable}' of '{self.model.name}'")
             lik = self._lik(variable, value)
+            card = self.model.variables[variable].card
+            if np.all(lik[:card] == lik[0]):
+                continue  # a flat likelihood carries no information: nothing to propagate
             if variable == p.target:
                 dh += self._core(cell, lik[: len(p.prior)], np.ones(len(p.prior)), {variable: value}, instance)
             elif variable in p.chan_names:
@@ -557,6 +580,12 @@ class Belief:
             if change <= tol:
                 return BPResult(it, True, float(change))
         return BPResult(max_iter, False, float(change))
+
+    def converge(self, tol: float = 1e-6) -> BPResult:
+        """Bring the belief to the converged fixed point of all evidence so far (the belief a
+        mission holds after each real step, docs/model.md section 3).  The tree engine runs
+        full sweeps (:meth:`refine`); the general engine is always converged."""
+        return self.refine(tol=tol)
 
     # -- marginals of unit variables ---------------------------------------------------------
     def marginal(self, variable: str, cell: Cell, instance: int | None = None) -> np.ndarray:

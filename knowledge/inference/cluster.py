@@ -618,6 +618,13 @@ class ClusterBelief:
         converged = updates < max_iter * nf
         return BPResult(int(math.ceil(updates / nf)), bool(converged), 0.0 if converged else float("nan"))
 
+    def converge(self, tol: float = 1e-6) -> BPResult:
+        """The belief is at its converged fixed point after every update; re-run the residual
+        schedule only where a looser tolerance was used (inside trials)."""
+        if tol >= self.tol:
+            return BPResult(0, True, 0.0)
+        return self.refine(tol=tol)
+
     # -- marginals -------------------------------------------------------------------------
     def _instance_posterior(self, plate: str, i: int) -> np.ndarray:
         """P(instance joint state | all evidence), shape (Ki,)."""

@@ -37,9 +37,13 @@ from ..limits import MAX_CLUSTER, MAX_TABLE
 
 
 def _is_channel(model: KnowledgeModel, name: str) -> bool:
-    """A repeatable reading: an observable leaf (each reading is one more copy of it)."""
+    """A repeatable reading: an observable leaf (each reading is one more copy of it).  An
+    observable of an instance plate with a parent on the cell plate stays inside the
+    instance's cluster instead (the validator warns)."""
     v = model.variables[name]
-    return v.role == "observable" and not model.children[name]
+    if v.role != "observable" or model.children[name]:
+        return False
+    return v.plate == CELL or all(model.variables[q].plate != CELL for q in v.parents)
 
 
 def _has_kernel(v) -> bool:
@@ -262,10 +266,6 @@ def compile_cluster_plan(model: KnowledgeModel, rows: int, cols: int) -> Cluster
             v = var[n]
             if not _is_channel(model, n):
                 continue
-            if any(var[q].plate == CELL for q in v.parents):
-                raise KnowledgeError(f"the reading '{n}' of plate '{plate}' has a parent on the cell plate "
-                                     f"({', '.join(q for q in v.parents if var[q].plate == CELL)}); readings of "
-                                     "an instance may depend on the instance's own variables only")
             if _has_kernel(v):
                 raise KnowledgeError(f"the reading '{n}' of plate '{plate}' has a kernel; readings of an "
                                      "instance cannot have one (put the kernel on a latent variable)")
