@@ -117,7 +117,8 @@ def generate_world(model: KnowledgeModel, rows: int, cols: int, subgrid: int, rn
             cellv[v.name] = grid.astype(np.int64)
             continue
         # a kernel parent is passed as its whole grid, any other parent per cell
-        parents = {p: cellv[p] if v.kernel is not None and v.kernel.parent == p else cellv[p].reshape(-1)
+        parents = {p: cellv[p] if v.kernel is not None and v.kernel.parent == p and v.kernel.radius > 0
+                   else cellv[p].reshape(-1)
                    for p in v.parents}
         probs = _child_probs(tiled, v.name, parents, all_cells, rng)
         cellv[v.name] = _draw_rows(rng, probs).reshape(rows, cols)
