@@ -3,7 +3,7 @@
 The same code serves both: a sensor decides *what* a reading covers (the instances inside a
 footprint, or the rover's own cell) and asks a *source* for the values — the world (readings
 drawn through the sensor model from the true states) or the belief (readings drawn from the
-belief's predictive, each folded in before the next is drawn, MODEL.md section 4).
+belief's predictive, each folded in before the next is drawn, docs/model.md section 12).
 
 The rover's map (:class:`RoverMap`) remembers which sub-cells it has searched and which
 instance each sub-cell holds, so that a rock seen twice is recognised as the same rock.

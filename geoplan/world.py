@@ -3,7 +3,7 @@
 The target follows the mission's generator (homogeneous rectangular regions whose class is
 drawn from the target's prior, as in the paper, or plain ancestral sampling); every other
 cell variable, the instances (one per sub-cell with the plate's density) and their variables
-are sampled through the network and its spatial kernels (MODEL.md section 2: the mixture is
+are sampled through the network and its spatial kernels (docs/model.md section 5: the mixture is
 sampled by drawing a window cell j with probability w_cj, then the child given L_j).
 Readings are not part of the world: sensors draw them when they read.
 """

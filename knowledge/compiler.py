@@ -4,7 +4,7 @@ The template (one cell with one copy of each instance plate) compiles to a
 ``DiscreteBayesianNetwork`` directly.  :class:`TiledNetwork` repeats it over a grid, keeps the
 *compact* form (template tables and kernel weights) that the fast engine uses, and expands a
 snapshot of itself (the instances and readings known so far) into an explicit pgmpy network,
-with every spatial CPT expanded per MODEL.md section 2.
+with every spatial CPT expanded per docs/model.md section 5.
 """
 
 from __future__ import annotations

@@ -40,7 +40,7 @@ class Domain:
 
 @dataclass(frozen=True)
 class Kernel:
-    """A spatial kernel on a child/parent pair (MODEL.md section 2).
+    """A spatial kernel on a child/parent pair (docs/model.md section 5).
 
     The child at cell c depends on ``parent`` in each cell j of the window N(c) of cells
     within Chebyshev distance ``radius`` (clipped at the border) through the mixture

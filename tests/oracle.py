@@ -1,6 +1,6 @@
 """Brute-force enumeration of tiled knowledge networks: the reference the compiler is tested against.
 
-Written from the definitions of MODEL.md sections 1-2 and docs/format.md, directly over the
+Written from the definitions of docs/model.md sections 1-6 and docs/format.md, directly over the
 parsed YAML text (``yaml.safe_load``), without the loader or the compiler, so that a test
 compares two independent computations:
 

@@ -3,7 +3,7 @@
 For random valid knowledge files (``strategies.knowledge_models``) and small tilings with
 random instances, repeated readings, density surveys and evidence, the pgmpy network the
 compiler builds must be a valid Bayesian network whose exact posteriors (variable
-elimination) equal those of :mod:`oracle`, which sums the joint written from MODEL.md.
+elimination) equal those of :mod:`oracle`, which sums the joint written from docs/model.md.
 """
 
 from __future__ import annotations

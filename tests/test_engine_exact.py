@@ -1,4 +1,4 @@
-"""On a forest the belief engines are exact (MODEL.md section 3, "Exactness").
+"""On a forest the belief engines are exact (docs/model.md section 8.6).
 
 A tree template without kernels tiles into a forest of per-cell trees.  There, the online
 engine (assumed-density filtering, one reading at a time or a view at a time), its loopy

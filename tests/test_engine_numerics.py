@@ -1,4 +1,4 @@
-"""Numerics of the online engine (MODEL.md section 3, "Numerics"; docs/engine.md).
+"""Numerics of the online engine (docs/model.md section 8.5, "Numerics"; docs/engine.md).
 
 - Evidence of probability zero raises ``InferenceError`` naming what was read, and leaves the
   belief exactly as it was (compared through ``Belief.to_arrays()``, the whole state).

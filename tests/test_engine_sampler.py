@@ -1,5 +1,5 @@
-"""Readings drawn from the belief follow the exact predictive (MODEL.md section 4, "Planning
-samples readings from the belief").
+"""Readings drawn from the belief follow the exact predictive (docs/model.md section 12,
+"Readings sampled for planning").
 
 Where the belief is exact (a forest; or kernels with evidence on the targets only), the joint
 of a rock's three feature readings drawn by ``sample_readings`` (27 outcomes) must pass a

@@ -139,7 +139,7 @@ def test_bad_options(trap) -> None:
 
 
 def test_compiled_rollout_agrees_with_the_python_rollout_and_undoes_everything() -> None:
-    """Same semantics (MODEL.md section 4), different random streams: the mean gains agree."""
+    """Same semantics (docs/model.md section 12), different random streams: the mean gains agree."""
     from geoplan.planners import _rollout
     from geoplan.simulate import mission_rngs, start_pose
 

@@ -1,4 +1,4 @@
-"""Entropy, information gain and accuracy (MODEL.md sections 3-4), against values worked out by
+"""Entropy, information gain and accuracy (docs/model.md sections 8.1 and 11), against values worked out by
 hand, and the entropy bookkeeping of the online engine."""
 
 from __future__ import annotations

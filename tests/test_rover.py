@@ -178,7 +178,7 @@ def test_mars_action_set(mars_pack: Path) -> None:
     from geoplan.mission import load_mission
 
     mission = load_mission(mars_pack)
-    # MODEL.md section 4: forward and four rotations, each with one of two sensors: 10 actions
+    # docs/model.md section 9: forward and four rotations, each with one of two sensors: 10 actions
     assert [a.name for a in mission.actions] == [a.name for a in ACTIONS]
     assert [a.motion for a in mission.actions] == [a.motion for a in ACTIONS]
     assert mission.costs == COSTS

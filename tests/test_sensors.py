@@ -179,7 +179,7 @@ def test_a_rock_seen_twice_is_one_instance(perfect: knowledge.KnowledgeModel, ke
     assert belief.n_instances("rock", (1, 1)) == 2 and belief.n_instances("rock", (1, 2)) == 1
     assert first < -1e-3
     if not kernels:
-        # a noiseless camera reading the same features again changes nothing (MODEL.md section 3)
+        # a noiseless camera reading the same features again changes nothing (docs/model.md section 7)
         assert again == pytest.approx(0.0, abs=1e-12)
         np.testing.assert_allclose(belief.marg, marg, atol=1e-12)
     else:

@@ -59,7 +59,7 @@ def chi_square_ok(observed: np.ndarray, expected_p: np.ndarray, alpha: float = 1
 
 
 def kernel_weights(sigma: float, radius: int, r: int, c: int) -> dict[tuple[int, int], float]:
-    """MODEL.md section 2, written out: Gaussian in the Euclidean distance, clipped window."""
+    """docs/model.md section 5, written out: Gaussian in the Euclidean distance, clipped window."""
     w = {}
     for rr in range(r - radius, r + radius + 1):
         for cc in range(c - radius, c + radius + 1):

@@ -1,7 +1,7 @@
 """Compiled rollouts for MCTS: a whole action sequence simulated against the belief.
 
 One call plays the given actions and then random ones until the budget is spent, drawing
-every reading from the belief as updated by the readings before it (MODEL.md section 4),
+every reading from the belief as updated by the readings before it (docs/model.md section 12),
 as :func:`geoplan.planners.mcts.rollout_reward` does in Python (for densities that do not
 depend on the target, see :func:`supported`), and undoes every change before returning.  The belief's arrays travel as the kernels' tuples ``S, P, W``
 (:mod:`knowledge.inference.kernels`); the rest are plain arrays prepared by

@@ -1,4 +1,4 @@
-"""The baseline planners of the paper: random, fixed pattern and greedy (MODEL.md section 5)."""
+"""The baseline planners of the paper: random, fixed pattern and greedy (docs/model.md section 13)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Monte Carlo tree search over sensing actions (paper Alg. 1; MODEL.md section 5).
+"""Monte Carlo tree search over sensing actions (paper Alg. 1; docs/model.md section 13).
 
 A tree node is a pose, the sensor of the action that reached it and the remaining budget,
 with a visit count and the mean reward of the rollouts through it.  Each iteration selects

@@ -394,7 +394,7 @@ class KernelLink(NamedTuple):
 
 
 def grid_links(model: KnowledgeModel, rows: int, cols: int) -> list[KernelLink]:
-    """Every spatial-kernel link of the ``rows`` x ``cols`` tiling (MODEL.md section 2).
+    """Every spatial-kernel link of the ``rows`` x ``cols`` tiling (docs/model.md section 5).
 
     For a child X with a kernel on parent P, one link from P[j] to X[c] for every cell j of
     the clipped window N(c), weighted by the normalised Gaussian weight w_cj.

@@ -1,4 +1,4 @@
-"""The belief of a tiled network and its online update (MODEL.md section 3).
+"""The belief of a tiled network and its online update (docs/model.md section 8).
 
 A :class:`Belief` holds the marginal of the target in every cell, and for every unit copy
 (an instance such as a rock, a cell's subtree such as B -> U, or one bare reading of the

@@ -173,7 +173,7 @@ def _mixture_messages(c, g, cell, kern, nw, win_w, msg, damping, cav, mu, expect
 def adf_message(c, g, cell, kern, win_idx, win_w, msg, ev, zc, prior, damping, cav, mu, expect, norm) -> int:
     """New messages of copy c's mixture factor to each cell of its window (not yet applied),
     computed against the cavities b_k (the current belief with this factor's previous message
-    divided out) (MODEL.md section 3; :func:`_mixture_messages`).  Fills ``cav``, ``mu`` and
+    divided out) (docs/model.md section 8.3; :func:`_mixture_messages`).  Fills ``cav``, ``mu`` and
     ``norm``; returns the window size, or -1 if the result is impossible.
     """
     nw = _window_cavities(c, cell, kern, win_idx, msg, ev, zc, prior, cav)
@@ -597,7 +597,7 @@ def sample_one(c, chans, out, rng, S, P, W) -> int:
 def sample_update_batch(copies, chans, out, rng, S, P, W, track):
     """For each copy in turn: draw its readings of ``chans`` from the current belief
     (:func:`sample_copy`), then fold them in (:func:`update_copy`), so that each draw sees the
-    readings before it (MODEL.md section 4).  ``out[r, k]`` receives the readings.
+    readings before it (docs/model.md section 12).  ``out[r, k]`` receives the readings.
     Returns (number done, total entropy change)."""
     none = np.zeros(0, dtype=np.int64)
     liks = W[8]

@@ -1,4 +1,4 @@
-"""Entropy, information gain and accuracy in bits (MODEL.md section 4).
+"""Entropy, information gain and accuracy in bits (docs/model.md section 11).
 
 All functions take marginals with the states on the last axis.
 """
