@@ -53,27 +53,40 @@ def _evidence(text: str) -> tuple[str, str]:
 
 # -- commands ----------------------------------------------------------------------------
 def cmd_validate(args: argparse.Namespace) -> int:
+    from geoplan.mission import is_mission_file, resolve_mission_path, validate_mission
+    from geoplan.sources import resolve_source
     from knowledge.loader import resolve_path, validate
 
     status = 0
     for source in args.paths:
-        from geoplan.sources import resolve_source
-
         try:
-            path = resolve_path(resolve_source(source))
+            where = resolve_source(source)
+            # a folder is a pack: its knowledge file, and its mission.yaml when it has one
+            checks: list[tuple[Path, Callable[[Path], list]]] = []
+            if where.is_dir():
+                checks.append((resolve_path(where), validate))
+                if (where / "mission.yaml").is_file():
+                    checks.append((resolve_mission_path(where), validate_mission))
+            elif is_mission_file(where):
+                checks.append((where, validate_mission))
+            else:
+                checks.append((resolve_path(where), validate))
         except KnowledgeError as exc:
             print(exc, file=sys.stderr)
             status = 1
             continue
-        diags = validate(path)
-        errors = [d for d in diags if d.severity == "error"]
-        for d in diags:
-            print(d, file=sys.stderr)
-        if errors:
-            print(f"{path}: {len(errors)} error(s)", file=sys.stderr)
-            status = 1
-        elif not args.quiet:
-            print(f"{path}: valid")
+        shown: set[str] = set()
+        for path, check in checks:
+            diags = [d for d in check(path) if str(d) not in shown]  # a pack's knowledge errors once
+            shown.update(str(d) for d in diags)
+            errors = [d for d in diags if d.severity == "error"]
+            for d in diags:
+                print(d, file=sys.stderr)
+            if errors:
+                print(f"{path}: {len(errors)} error(s)", file=sys.stderr)
+                status = 1
+            elif not args.quiet:
+                print(f"{path}: valid")
     return status
 
 
@@ -162,7 +175,10 @@ def _mission(path: str):
     from geoplan.mission import load_mission
     from geoplan.sources import resolve_source
 
-    return load_mission(resolve_source(path))
+    mission = load_mission(resolve_source(path))
+    for w in mission.warnings:  # never silent: a mission with warnings still runs, and says so
+        print(w, file=sys.stderr)
+    return mission
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -259,7 +275,12 @@ def cmd_observe(args: argparse.Namespace) -> int:
 def cmd_schema(args: argparse.Namespace) -> int:
     from knowledge.schema import schema_path
 
-    path = schema_path()
+    if args.mission:
+        from geoplan.schema import mission_schema_path
+
+        path = mission_schema_path()
+    else:
+        path = schema_path()
     print(path if args.path else path.read_text(encoding="utf-8"))
     return 0
 
@@ -282,8 +303,9 @@ def build_parser() -> argparse.ArgumentParser:
         sp.set_defaults(func=func)
         return sp
 
-    sp = add("validate", cmd_validate, "check knowledge files; print every problem with its line")
-    sp.add_argument("paths", nargs="+", metavar="PATH", help="knowledge file, domain-pack folder or built-in pack name")
+    sp = add("validate", cmd_validate, "check knowledge and mission files; print every problem with its line")
+    sp.add_argument("paths", nargs="+", metavar="PATH",
+                    help="knowledge file, mission file, domain-pack folder (both files) or built-in pack name")
     sp.add_argument("-q", "--quiet", action="store_true", help="print nothing for valid files")
 
     sp = add("show", cmd_show, "summarise a knowledge model and draw its network")
@@ -358,6 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = add("schema", cmd_schema, "print the JSON Schema of knowledge files (for editors)")
     sp.add_argument("--path", action="store_true", help="print where the schema file is instead")
+    sp.add_argument("--mission", action="store_true", help="the schema of mission files instead")
     return p
 
 

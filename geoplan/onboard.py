@@ -83,7 +83,7 @@ def find_action(mission: Mission, name: str) -> Action:
                     raise StateError(f"unknown action '{name}'") from None
             from .rover import Motion
 
-            return Action(Motion(mname, m.turn + extra, m.advance), None if sname == "none" else sname)
+            return Action(Motion(mname, m.turn + extra, m.advance, m.cost), None if sname == "none" else sname)
     raise StateError(f"unknown action '{name}' (actions: {', '.join(a.name for a in mission.actions)})")
 
 

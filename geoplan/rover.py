@@ -10,7 +10,8 @@ Conventions (drawn in docs/mission.md):
 - A motion turns first (``turn`` in 45-degree steps, positive = to the left, i.e.
   counter-clockwise) and then advances ``advance`` cells along the new heading.  A diagonal
   advance moves one cell in x and one in y.
-- An action is a motion followed by one sensor reading; only the reading costs budget.
+- An action is a motion followed by one sensor reading; it costs the motion's ``cost``
+  (0 unless the mission file gives one) plus the sensor's.
 """
 
 from __future__ import annotations
@@ -45,16 +46,18 @@ class Pose:
 
 @dataclass(frozen=True)
 class Motion:
-    """A named motion: turn by ``turn`` x 45 degrees (positive = left), then advance cells."""
+    """A named motion: turn by ``turn`` x 45 degrees (positive = left), then advance cells;
+    ``cost`` is the budget it takes (travel; 0 by default)."""
 
     name: str
     turn: int = 0
     advance: int = 0
+    cost: float = 0.0
 
 
 @dataclass(frozen=True)
 class Action:
-    """A motion followed by a reading of ``sensor`` (None: no reading, no cost)."""
+    """A motion followed by a reading of ``sensor`` (None: no reading, no sensor cost)."""
 
     motion: Motion
     sensor: str | None
@@ -86,7 +89,8 @@ def _path_free(pose: Pose, motion: Motion, rows: int, cols: int, obstacles: np.n
 def action_mask(pose: Pose, actions: list[Action], rows: int, cols: int, budget: float,
                 costs: dict[str, float], obstacles: np.ndarray | None = None) -> np.ndarray:
     """Which actions are available: the motion stays on the grid and out of obstacles (every
-    cell it passes), and the reading is affordable.
+    cell it passes), and the action (the motion's cost plus the reading's, ``costs`` by
+    sensor) is affordable.
 
     Returns
     -------
@@ -94,6 +98,6 @@ def action_mask(pose: Pose, actions: list[Action], rows: int, cols: int, budget:
     """
     out = np.zeros(len(actions), dtype=bool)
     for i, a in enumerate(actions):
-        cost = costs.get(a.sensor, 0.0) if a.sensor else 0.0
+        cost = a.motion.cost + (costs.get(a.sensor, 0.0) if a.sensor else 0.0)
         out[i] = cost <= budget + 1e-12 and _path_free(pose, a.motion, rows, cols, obstacles)
     return out

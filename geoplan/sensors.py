@@ -44,6 +44,9 @@ class SensorSpec:
     footprint: Footprint | None = None
     detection: float = 1.0
     false_detection: float = 0.0
+    #: how a location cell the footprint covers in part counts when the sensor reads a cell
+    #: variable: ``any``, ``centre`` or ``fraction>=X`` (docs/model.md section 10.4)
+    cell_coverage: str | None = None
 
 
 @dataclass

@@ -1,9 +1,11 @@
 """Mission files: the Mars mission loads as written, and every file in
-``tests/missions_malformed/`` is rejected with the diagnostics its header announces.
+``tests/missions_malformed/`` is rejected (or warned about) with the diagnostics its header
+announces.
 
 A header line ``# expect: LINE | key words | more key words`` means: one of the
 diagnostics is on line LINE and contains every key word (case-insensitive, in the message or
-its hint), as in the knowledge corpus ``tests/malformed/``.
+its hint), as in the knowledge corpus ``tests/malformed/``.  A file whose header has only
+``# warn: LINE | key words`` lines is valid: it loads, and the warning is on that line.
 """
 
 from __future__ import annotations
@@ -22,20 +24,23 @@ from knowledge import KnowledgeError
 
 CORPUS = Path(__file__).parent / "missions_malformed"
 _EXPECT = re.compile(r"^#\s*expect:\s*(\d+)\s*\|(.*)$")
+_WARN = re.compile(r"^#\s*warn:\s*(\d+)\s*\|(.*)$")
 
 KNOWN: dict[str, pytest.MarkDecorator] = {}
 
 
-def expectations(entry: Path) -> list[tuple[int, list[str]]]:
+def expectations(entry: Path, pattern: re.Pattern[str] = _EXPECT) -> list[tuple[int, list[str]]]:
     out = []
     for line in entry.read_text(encoding="utf-8").splitlines():
-        m = _EXPECT.match(line)
+        m = pattern.match(line)
         if m:
             out.append((int(m.group(1)), [w.strip() for w in m.group(2).split("|") if w.strip()]))
     return out
 
 
-ENTRIES = sorted(CORPUS.glob("*.yaml"))
+ALL = sorted(CORPUS.glob("*.yaml"))
+ENTRIES = [e for e in ALL if expectations(e)]
+WARNED = [e for e in ALL if not expectations(e)]
 
 
 def _params(known: dict[str, pytest.MarkDecorator]) -> list:
@@ -48,9 +53,9 @@ def _matches(d, line: int, words: list[str]) -> bool:
 
 
 def test_corpus_is_complete() -> None:
-    assert len(ENTRIES) >= 12
-    for entry in ENTRIES:
-        assert expectations(entry), f"{entry.name} states no expectation"
+    assert len(ENTRIES) >= 30 and len(WARNED) >= 4
+    for entry in WARNED:
+        assert expectations(entry, _WARN), f"{entry.name} states no expectation"
 
 
 @pytest.mark.parametrize("entry", _params(KNOWN))
@@ -198,3 +203,32 @@ def test_yaml_syntax_error_is_a_knowledge_error(tmp_path: Path, capsys: pytest.C
         load_mission(path)
     assert main(["simulate", str(path), "-o", str(tmp_path / "o"), "-q"]) == 1
     assert "Traceback" not in capsys.readouterr().err
+
+
+# -- the corpus of warnings: the mission loads, and says what it will not do -----------
+@pytest.mark.parametrize("entry", WARNED, ids=[e.name for e in WARNED])
+def test_warned_mission_loads_with_its_warnings(entry: Path) -> None:
+    mission = load_mission(entry)
+    assert mission.warnings and all(w.severity == "warning" for w in mission.warnings)
+    for line, words in expectations(entry, _WARN):
+        assert any(_matches(d, line, words) for d in mission.warnings), (
+            f"no warning on line {line} containing {words}; got:\n" + "\n".join(map(str, mission.warnings)))
+    for w in mission.warnings:
+        assert str(w).startswith(f"{entry}:{w.line}:{w.column}: warning: ") and w.line > 0 and w.column > 0
+
+
+@pytest.mark.parametrize("entry", ALL, ids=[e.name for e in ALL])
+def test_geoplan_validate_recognises_the_mission_file(entry: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    status = main(["validate", str(entry)])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err and "internal error" not in err
+    # diagnostics of the mission itself, never the knowledge checker's complaints about mission keys
+    assert "unknown top-level key" not in err and "lacks the required key 'variables'" not in err
+    want = expectations(entry) or expectations(entry, _WARN)
+    severity = "error" if expectations(entry) else "warning"
+    for line, words in want:
+        located = [ln for ln in err.splitlines() if ln.startswith(f"{entry}:{line}:") and f": {severity}: " in ln]
+        assert located, err
+    assert status == (1 if severity == "error" else 0), err
+    if severity == "warning":
+        assert f"{entry}: valid" in out

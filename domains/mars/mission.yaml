@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../geoplan/schema/mission.schema.json
 # The simulated Mars mission of Arora, Fitch & Sukkarieh (IROS 2017), Section V.
 # Conventions (axes, headings, footprints): docs/mission.md
 geoplan-mission: 1

@@ -51,7 +51,10 @@ class RolloutArrays:
 def supported(mission: Mission, belief) -> bool:
     """Whether :func:`rollout` plays this mission exactly like the Python rollout: it draws
     instance counts but leaves out the density evidence, which only a density that depends
-    on the target carries."""
+    on the target carries, and it charges the sensors' costs only, so motions that cost
+    budget go to the Python rollout."""
+    if any(mo.cost != 0.0 for mo in mission.motions):
+        return False
     return all(np.all(d == d[0]) for d in belief.plan.density_target.values())
 
 

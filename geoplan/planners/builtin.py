@@ -51,11 +51,12 @@ class FixedPlanner:
         for _ in range(len(self.pattern)):
             step = self.pattern[self.k % len(self.pattern)]
             self.k += 1
-            if step.sensor is not None and m.cost(step) > state.budget + 1e-12:
+            if m.cost(step) > state.budget + 1e-12:
                 continue
             for extra in range(4):
                 motion = step.motion if extra == 0 else Motion(f"{step.motion.name}(left{90 * extra})",
-                                                                step.motion.turn + 2 * extra, step.motion.advance)
+                                                                step.motion.turn + 2 * extra, step.motion.advance,
+                                                                step.motion.cost)
                 cand = Action(motion, step.sensor)
                 if action_mask(state.pose, [cand], m.rows, m.cols, state.budget, m.costs, m.obstacles)[0]:
                     return cand

@@ -1,0 +1,19 @@
+# a misspelt motion cost
+# expect: 10 | unknown key 'costs' in motion 'forward' | did you mean 'cost'
+geoplan-mission: 1
+name: broken
+knowledge: ../../domains/mars/knowledge.yaml
+grid: {rows: 10, cols: 10, subgrid: 4}
+rover:
+  start: {x: 1, y: 2, heading: 0}
+  motions:
+    forward: {turn: 0, advance: 1, costs: 1}  # <- here
+    left90: {turn: 2}
+sensors:
+  camera:
+    reads: camera
+    kind: footprint
+    cost: 1
+    footprint: {along: 6, across: 4, offset: 2}
+  uv: {reads: uv, kind: local, cost: 8}
+budget: 20

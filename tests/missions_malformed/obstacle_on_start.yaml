@@ -1,0 +1,20 @@
+# the rover would start inside an obstacle
+# expect: 8 | starts on an obstacle at (1, 2) | move the start or the obstacle
+geoplan-mission: 1
+name: broken
+knowledge: ../../domains/mars/knowledge.yaml
+grid: {rows: 10, cols: 10, subgrid: 4}
+rover:
+  start: {x: 1, y: 2, heading: 0}  # <- here
+  motions:
+    forward: {turn: 0, advance: 1}
+    left90: {turn: 2}
+sensors:
+  camera:
+    reads: camera
+    kind: footprint
+    cost: 1
+    footprint: {along: 6, across: 4, offset: 2}
+  uv: {reads: uv, kind: local, cost: 8}
+budget: 20
+obstacles: [[1, 2], [5, 5]]

@@ -1,0 +1,19 @@
+# a footprint longer than the whole grid: units mixed up?
+# warn: 17 | footprint of 'camera' (60 x 4 sub-cells) is larger than the grid | 40 x 40 sub-cells | in sub-cells
+geoplan-mission: 1
+name: broken
+knowledge: ../../domains/mars/knowledge.yaml
+grid: {rows: 10, cols: 10, subgrid: 4}
+rover:
+  start: {x: 1, y: 2, heading: 0}
+  motions:
+    forward: {turn: 0, advance: 1}
+    left90: {turn: 2}
+sensors:
+  camera:
+    reads: camera
+    kind: footprint
+    cost: 1
+    footprint: {along: 60, across: 4, offset: 2}  # <- here
+  uv: {reads: uv, kind: local, cost: 8}
+budget: 20

@@ -1,0 +1,19 @@
+# a sensor that costs nothing with motions that cost nothing: a mission never ends
+# expect: 16 | forward+camera, left90+camera cost nothing | for ever | give sensor 'camera' a cost
+geoplan-mission: 1
+name: broken
+knowledge: ../../domains/mars/knowledge.yaml
+grid: {rows: 10, cols: 10, subgrid: 4}
+rover:
+  start: {x: 1, y: 2, heading: 0}
+  motions:
+    forward: {turn: 0, advance: 1}
+    left90: {turn: 2}
+sensors:
+  camera:
+    reads: camera
+    kind: footprint
+    cost: 0  # <- here
+    footprint: {along: 6, across: 4, offset: 2}
+  uv: {reads: uv, kind: local, cost: 8}
+budget: 20
