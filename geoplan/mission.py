@@ -194,6 +194,12 @@ class _MissionChecker:
         return str(node.value)
 
     def run(self, root: Node, base: Path) -> Mission:
+        if root.kind == "mapping" and "geoplan" in root.value and "geoplan-mission" not in root.value:
+            # a knowledge file given where a mission is expected: one clear error, not one per key
+            self.err(root.key_at or root.pos_of("geoplan"), "this is a knowledge file ('geoplan: 1'), not a mission "
+                     "file", "give the mission file (it starts with 'geoplan-mission: 1' and names its knowledge "
+                     "file under 'knowledge:'; docs/mission-format.md), or the pack's folder", key="geoplan")
+            self.d.raise_if_errors()
         top = self.mapping(root, "the mission file", _TOP, ("geoplan-mission", "knowledge", "grid", "rover", "sensors",
                                                           "budget"))
         if top is None:

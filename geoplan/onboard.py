@@ -15,7 +15,7 @@ import numpy as np
 from knowledge.inference import Belief
 
 from .mission import Mission
-from .planners import MissionState, PlannerError, make_planner
+from .planners import MissionState, PlannerError, make_planner, planner_finished
 from .rover import Action, Pose, action_mask, apply_motion
 from .sensors import Observation, RoverMap, assimilate
 from .simulate import log_entry, mission_rngs
@@ -54,6 +54,9 @@ def plan_step(mission: Mission, path: str | Path, pose: Pose, planner_name: str,
     ms = MissionState(mission, pose, state.budget, state.belief, state.rmap, len(state.log))
     if not ms.mask().any():
         raise PlannerError(f"no affordable action remains with budget {state.budget:g}: the mission is over")
+    if planner_finished(planner, ms):
+        raise PlannerError(f"planner '{planner_name}' has no step left that the budget {state.budget:g} affords: "
+                           "the mission is over")
     action = planner.plan(ms)
     if diagnostics is not None and hasattr(planner, "diagnostics"):
         diagnostics.append(planner.diagnostics())

@@ -16,7 +16,7 @@ import numpy as np
 from knowledge.inference import Belief, accuracy_score
 
 from .mission import Mission
-from .planners import MissionState, PlannerError, make_planner
+from .planners import MissionState, PlannerError, make_planner, planner_finished
 from .rover import Pose, action_mask, apply_motion
 from .sensors import Observation, RoverMap, assimilate, observe_world
 from .world import World, generate_world
@@ -95,7 +95,7 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
     observations = []
     history = [belief.marg.copy()]
     state = MissionState(mission, pose, budget, belief, rmap, 0)
-    while state.mask().any():
+    while state.mask().any() and not planner_finished(agent, state):
         t = time.perf_counter()
         action = agent.plan(state)
         times.append(time.perf_counter() - t)

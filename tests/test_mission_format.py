@@ -18,7 +18,7 @@ import yaml
 from geoplan import mission as mission_module
 from geoplan.cli import main
 from geoplan.mission import (is_mission_file, load_mission, parse_cell_coverage, validate_mission)
-from geoplan.planners import _rollout
+from geoplan.planners import MissionState, _rollout
 from geoplan.planners.check import check_planner
 from geoplan.rover import Action, Motion, Pose, action_mask
 from geoplan.schema import MISSION_SCHEMA_ID, load_mission_schema, mission_schema_path
@@ -326,3 +326,29 @@ def test_the_mars_mission_is_unchanged_by_the_new_keys(mars_pack: Path) -> None:
     assert sorted({m.cost(a) for a in m.actions}) == [1.0, 8.0]
     assert np.isclose(sum(m.cost(a) for a in m.fixed_pattern), 11.0)
     assert Motion("forward", 0, 1) == m.motions[0]
+
+
+def test_the_fixed_pattern_ends_when_none_of_its_paying_steps_is_affordable(mars_pack: Path, tmp_path: Path) -> None:
+    """The cycle pays (uv 8), so the file is valid; once 8 is out of reach only the free
+    [forward, none] step is left, and the mission ends instead of moving for ever (a camera
+    reading, which the pattern never takes, is still affordable): here at once after the
+    first UV reading."""
+    fixed = "fixed:\n  motions:\n    stay: {turn: 0}\n  pattern:\n    - [stay, uv]\n    - [forward, none]\n"
+    m = load_mission(_travel_mission(mars_pack, tmp_path, forward="0", fixed=fixed))
+    result = run_mission(m.with_budget(12.0), "fixed", seed=0)
+    assert [s["action"] for s in result.log["steps"]] == ["stay+uv"]
+    assert result.log["final"]["budget_spent"] == 8.0
+    state = MissionState(m, result.path[-1], 4.0, result.belief, result.rmap)
+    assert state.mask().any()  # the planners' camera actions are still affordable
+    check_planner("fixed", m, budget=12.0, seeds=(0,))
+
+
+def test_a_knowledge_file_given_as_a_mission_gets_one_clear_error(mars_pack: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    diags = validate_mission(mars_pack / "knowledge.yaml")
+    assert len(diags) == 1
+    assert "this is a knowledge file" in diags[0].message and "geoplan-mission: 1" in diags[0].hint
+    assert diags[0].line > 0
+    assert main(["init", str(mars_pack / "knowledge.yaml"), "--state", "unused.npz"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("error:") == 1 and "not a mission file" in err

@@ -132,8 +132,9 @@ def test_nothing_points_outside_the_repository() -> None:
             continue
         text = path.read_text(encoding="utf-8", errors="replace")
         rel = path.relative_to(ROOT)
-        if "MODEL.md" in text:
-            bad.append(f"{rel}: cites MODEL.md (cite docs/model.md instead)")
+        for design_note in ("MODEL.md", "STYLE.md"):
+            if design_note in text:
+                bad.append(f"{rel}: cites {design_note}, which the repository does not hold")
         for forbidden in ("/work/", "shared/design", "shared/paper"):
             if forbidden in text:
                 bad.append(f"{rel}: mentions {forbidden!r}")

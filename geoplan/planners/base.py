@@ -1,9 +1,12 @@
 """The planner interface, the mission state planners see, and the registry of planners.
 
-A planner is two methods (STYLE.md): ``plan(state) -> Action`` and
+A planner is two methods: ``plan(state) -> Action`` and
 ``update(action, observation)``.  Planners are built by name from the registry; third-party
 packages add their own through the entry-point group ``geoplan.planners`` (the entry point
-names a factory ``factory(mission, rng, **options) -> Planner``).
+names a factory ``factory(mission, rng, **options) -> Planner``).  A planner may also have
+``finished(state) -> bool``, true when it has nothing left to do although some action is
+still affordable (the fixed pattern, once none of its paying steps is); the mission then
+ends (:func:`planner_finished`).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from ..rover import Action, Pose, action_mask
 from ..sensors import Observation, RoverMap
 
 __all__ = ["Planner", "MissionState", "PlannerError", "register_planner", "available_planners", "make_planner",
-           "ENTRY_POINT_GROUP"]
+           "planner_finished", "ENTRY_POINT_GROUP"]
 
 log = logging.getLogger(__name__)
 
@@ -57,6 +60,13 @@ class MissionState:
     def available(self) -> list[Action]:
         acts = self.mission.actions
         return [a for a, ok in zip(acts, self.mask(acts)) if ok]
+
+
+def planner_finished(planner: Any, state: "MissionState") -> bool:
+    """Whether ``planner`` says it has nothing left to do in ``state`` (its optional
+    ``finished`` method; planners without one play while an action is affordable)."""
+    done = getattr(planner, "finished", None)
+    return bool(done(state)) if callable(done) else False
 
 
 @runtime_checkable

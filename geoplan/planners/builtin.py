@@ -62,6 +62,12 @@ class FixedPlanner:
                     return cand
         raise PlannerError("no step of the fixed pattern is possible here")
 
+    def finished(self, state: MissionState) -> bool:
+        """True once no step of the pattern that costs budget is affordable: the free steps
+        left (``[forward, none]``) would repeat for ever."""
+        m = state.mission
+        return not any(0.0 < m.cost(step) <= state.budget + 1e-12 for step in self.pattern)
+
     def update(self, action: Action, observation: Observation) -> None:
         pass
 

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from ..mission import Mission
 from ..rover import action_mask
-from .base import MissionState, PlannerError
+from .base import MissionState, PlannerError, make_planner, planner_finished
 
 __all__ = ["check_planner"]
 
@@ -44,5 +46,6 @@ def check_planner(name: str, mission: Mission, budget: float = 12.0, seeds: tupl
         if not first.log["steps"]:
             raise PlannerError(f"planner '{name}' took no step with budget {budget:g}")
         final = MissionState(small, first.path[-1], small.budget - spent, first.belief, first.rmap)
-        if final.mask().any():
+        if final.mask().any() and not planner_finished(make_planner(name, small, np.random.default_rng(0),
+                                                                    **(options or {})), final):
             raise PlannerError(f"the mission with planner '{name}' stopped while an action was still affordable")
