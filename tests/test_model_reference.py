@@ -5,6 +5,7 @@ project points at a file outside the repository."""
 from __future__ import annotations
 
 import re
+from functools import lru_cache
 from pathlib import Path
 
 import pytest
@@ -22,7 +23,16 @@ LINK_TO_MODEL = re.compile(r"model\.md#([A-Za-z0-9_-]+)")
 MD_LINK = re.compile(r"\]\(([^)\s]+)\)")
 
 
+@lru_cache(maxsize=1)
+def _files() -> tuple[Path, ...]:
+    return tuple(_scan())
+
+
 def project_files() -> list[Path]:
+    return list(_files())
+
+
+def _scan() -> list[Path]:
     out = []
     for p in ROOT.rglob("*"):
         if any(part in SKIP_DIRS or part.endswith(".egg-info") for part in p.relative_to(ROOT).parts):
