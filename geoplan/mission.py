@@ -435,6 +435,13 @@ class _MissionChecker:
         if model is not None and not cell_reads:
             self.warn(node, f"cell_coverage of sensor '{name}' has no effect: its knowledge sensor '{reads}' reads "
                       "no cell variable", "remove 'cell_coverage'", key="cell_coverage")
+        elif cell_reads:
+            # the format is ahead of the simulation: say so rather than drop the readings silently
+            self.warn(sm["reads"], f"footprint sensor '{name}' reads the cell variable"
+                      f"{'s' if len(cell_reads) > 1 else ''} {', '.join(cell_reads)}: the simulation and the "
+                      "planners of this version take cell readings from local sensors only, so its views "
+                      "give no cell reading", "read cell variables with a 'kind: local' sensor for now",
+                      key="reads")
         return f"fraction>={rule[1]:g}" if rule[0] == "fraction" else rule[0]
 
     def pattern(self, node: Node | None, motions: dict[str, Motion], sensors: dict[str, SensorSpec]) -> list[Action]:
