@@ -137,8 +137,7 @@ class _MissionChecker:
     def __init__(self, path: str) -> None:
         self.path = path
         self.d = Diagnostics(path)
-        #: nodes kept for the checks of the whole mission
-        self.motion_nodes: dict[str, Node] = {}
+        #: the keys of each sensor, kept for the checks of the whole mission
         self.sensor_nodes: dict[str, dict[str, Node]] = {}
 
     def warn(self, node: Node | tuple[int, int], msg: str, hint: str = "", key: str = "") -> None:
@@ -196,7 +195,7 @@ class _MissionChecker:
     def run(self, root: Node, base: Path) -> Mission:
         if root.kind == "mapping" and "geoplan" in root.value and "geoplan-mission" not in root.value:
             # a knowledge file given where a mission is expected: one clear error, not one per key
-            self.err(root.key_at or root.pos_of("geoplan"), "this is a knowledge file ('geoplan: 1'), not a mission "
+            self.err(root.pos_of("geoplan"), "this is a knowledge file ('geoplan: 1'), not a mission "
                      "file", "give the mission file (it starts with 'geoplan-mission: 1' and names its knowledge "
                      "file under 'knowledge:'; docs/mission-format.md), or the pack's folder", key="geoplan")
             self.d.raise_if_errors()
@@ -282,8 +281,7 @@ class _MissionChecker:
                          key="cost")
         # a whole cycle of the fixed pattern must cost something
         if pattern and fixed is not None:
-            cycle = sum(m.cost + (costs.get(a.sensor, 0.0) if a.sensor else 0.0)
-                        for a in pattern for m in [a.motion])
+            cycle = sum(a.motion.cost + (costs.get(a.sensor, 0.0) if a.sensor else 0.0) for a in pattern)
             if cycle <= 0.0:
                 pnode = fixed["pattern"]
                 self.err(pnode.key_at or pnode, f"a whole cycle of the fixed pattern ({len(pattern)} "
@@ -307,7 +305,9 @@ class _MissionChecker:
                 continue
             fnode = self.sensor_nodes[name].get("footprint") or root
             at: Node | tuple[int, int] = fnode.key_at or fnode
-            blind = _blind_headings(fp, sub) if fp.along * fp.across <= 100.0 else []
+            # sides of 2 sub-cells or more always hold a centre; a thin one may not
+            thin = min(fp.along, fp.across) < 2.0 and max(fp.along, fp.across) <= 10_000
+            blind = _blind_headings(fp, sub) if thin else []
             if blind:
                 which = " and ".join(("straight" if h == 0 else "diagonal") for h in blind)
                 self.err(at, f"the footprint of '{name}' ({fp.along:g} x {fp.across:g} sub-cells, offset "
@@ -351,7 +351,6 @@ class _MissionChecker:
             turn = self.number(mm.get("turn"), f"turn of '{name}'", -7, 7, True, 0)
             adv = self.number(mm.get("advance"), f"advance of '{name}'", 0, 10, True, 0)
             mcost = self.number(mm.get("cost"), f"cost of motion '{name}'", 0, None, False, 0.0)
-            self.motion_nodes[name] = mn
             out.append(Motion(name, int(turn or 0), int(adv or 0), float(mcost or 0.0)))
         if node is not None and not out:
             self.err(node, f"{what} is empty", "declare e.g. 'forward: {turn: 0, advance: 1}'")
@@ -513,10 +512,9 @@ def validate_mission(path: str | Path) -> list[Diagnostic]:
     """Every diagnostic (errors and warnings) of a mission file: those of the mission file
     first, by position, then those of the knowledge file it names.  Never raises for bad
     input."""
+    p = Path(path)
     try:
         p = resolve_mission_path(path)
         return list(load_mission(p).warnings)
     except KnowledgeError as exc:
-        mine = str(resolve_mission_path(path)) if Path(path).is_file() or (Path(path) / "mission.yaml").is_file() \
-            else str(path)
-        return sorted(exc.diagnostics + exc.warnings, key=lambda d: (d.path != mine, d.line, d.column))
+        return sorted(exc.diagnostics + exc.warnings, key=lambda d: (d.path != str(p), d.line, d.column))
