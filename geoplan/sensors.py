@@ -3,7 +3,7 @@
 The same code serves both: a sensor decides *what* a reading covers (the instances inside a
 footprint, or the rover's own cell) and asks a *source* for the values — the world (readings
 drawn through the sensor model from the true states) or the belief (readings drawn from the
-belief's predictive, each folded in before the next is drawn, MODEL.md section 4).
+belief's predictive, each folded in before the next is drawn, docs/model.md section 12).
 
 The rover's map (:class:`RoverMap`) remembers which sub-cells it has searched and which
 instance each sub-cell holds, so that a rock seen twice is recognised as the same rock.
@@ -18,7 +18,7 @@ from typing import Iterator
 import numpy as np
 
 from knowledge import KnowledgeModel
-from knowledge.inference import Belief
+from knowledge.inference import AnyBelief
 from knowledge.language import CELL
 
 from .footprint import Footprint, footprint_subcells, inside_footprint
@@ -46,7 +46,9 @@ class SensorSpec:
     footprint: Footprint | None = None
     detection: float = 1.0
     false_detection: float = 0.0
-    cell_coverage: float = 0.5
+    #: how a location cell the footprint covers in part counts when the sensor reads a cell
+    #: variable: ``any``, ``centre`` or ``fraction>=X`` (docs/model.md section 10.4)
+    cell_coverage: str | None = None
 
 
 @dataclass
@@ -75,7 +77,7 @@ class RoverMap:
         new.by_cell = {k: list(v) for k, v in self.by_cell.items()}
         return new
 
-    def recognise(self, belief: Belief, plate: str, pos: tuple[int, int], cell: tuple[int, int]) -> int:
+    def recognise(self, belief: AnyBelief, plate: str, pos: tuple[int, int], cell: tuple[int, int]) -> int:
         """The belief's index of the instance at ``pos``, adding it to the belief when new."""
         key = (plate, pos[0], pos[1])
         if key not in self.known:
@@ -198,13 +200,22 @@ def _readings_of(model: KnowledgeModel, sensor: str, plate: str) -> list[str]:
 
 
 def read_cells(spec: SensorSpec, sub: np.ndarray, subgrid: int, cols: int) -> list[tuple[int, int]]:
-    """The location cells a footprint reads: at least ``cell_coverage`` of their sub-cells in
-    view (``sub``: the sub-cells in view, shape (n, 2) as (sx, sy)); row-major order."""
+    """The location cells a footprint reads, by the sensor's ``cell_coverage`` rule
+    (docs/model.md section 10.4): ``any`` sub-cell in view, the cell's ``centre`` sub-cell in
+    view, or a ``fraction>=X`` of its sub-cells in view.  ``sub``: the sub-cells in view,
+    shape (n, 2) as (sx, sy); row-major order."""
+    from .mission import parse_cell_coverage
+
     if not len(sub):
         return []
+    rule = parse_cell_coverage(spec.cell_coverage or "fraction>=0.5") or ("fraction", 0.5)
     flat = (sub[:, 1] // subgrid) * cols + sub[:, 0] // subgrid
+    if rule[0] == "centre":
+        mid = subgrid // 2
+        centre = (sub[:, 0] % subgrid == mid) & (sub[:, 1] % subgrid == mid)
+        return [divmod(int(f), cols) for f in np.unique(flat[centre])]
     cells, counts = np.unique(flat, return_counts=True)
-    need = spec.cell_coverage * subgrid * subgrid - 1e-9
+    need = rule[1] * subgrid * subgrid - 1e-9 if rule[0] == "fraction" else 1
     return [divmod(int(f), cols) for f, n in zip(cells, counts) if n >= need]
 
 
@@ -299,7 +310,7 @@ def observe_world(world: World, spec: SensorSpec, pose: Pose, rmap: RoverMap, rn
     return obs
 
 
-def assimilate(belief: Belief, rmap: RoverMap, obs: Observation) -> float:
+def assimilate(belief: AnyBelief, rmap: RoverMap, obs: Observation) -> float:
     """Fold an observation into the belief and the map; returns the entropy change (bits).
 
     New instances are added first, then each searched cell's count of new sub-cells is
@@ -327,7 +338,7 @@ def assimilate(belief: Belief, rmap: RoverMap, obs: Observation) -> float:
     return dh
 
 
-def observe_belief(belief: Belief, rmap: RoverMap, spec: SensorSpec, pose: Pose, rng: np.random.Generator,
+def observe_belief(belief: AnyBelief, rmap: RoverMap, spec: SensorSpec, pose: Pose, rng: np.random.Generator,
                    update_map: bool = True, cov: Coverage | None = None) -> tuple[Observation, float]:
     """A reading sampled from the belief, folded into ``belief`` (and ``rmap``) as it is drawn.
 

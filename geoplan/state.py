@@ -100,7 +100,8 @@ def load_state(path: str | Path, mission: Mission) -> RoverState:
     if saved_for[1] and saved_for[1] != fingerprint(mission):
         raise StateError(f"{p}: this state was made for another grid or other knowledge than mission "
                          f"'{mission.name}' has now; start a new one with 'geoplan init'")
-    engine = {"tree": Belief, "cluster": ClusterBelief}.get(meta.get("engine", ""))
+    engines: dict[str, Any] = {"tree": Belief, "cluster": ClusterBelief}
+    engine = engines.get(meta.get("engine", ""))
     if engine is None:
         raise StateError(f"{p}: unknown belief engine {meta.get('engine')!r} in the state file")
     belief = engine.from_arrays(mission.model, {k[len("belief_"):]: v for k, v in arrays.items()

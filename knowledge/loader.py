@@ -436,13 +436,13 @@ class _Checker:
                 cellp = [q for q in var[n].parents if var[q].plate == CELL]
                 if cellp:
                     pos = at(n, "parents")
-                    line, col = (pos.line, pos.column) if hasattr(pos, "line") else pos
+                    line, col = (pos.line, pos.column) if isinstance(pos, Node) else (int(pos[0]), int(pos[1]))
                     self.diags.warning(line, col, f"the observable '{n}' of plate '{plate}' depends on the cell "
                                        f"variable(s) {', '.join(cellp)}, so the engine keeps it inside each instance: "
                                        "a second reading of the same instance multiplies in as evidence on the same "
                                        "copy", f"add a latent variable on plate '{plate}' between them if '{n}' is "
                                        "read repeatedly", key="parents")
-                elif var[n].kernel is not None and var[n].kernel.radius > 0:
+                elif (kern := var[n].kernel) is not None and kern.radius > 0:
                     self.err(at(n, "kernel"), f"the reading '{n}' of plate '{plate}' has a kernel; readings of an "
                              "instance cannot have one", "put the kernel on a latent variable of the plate",
                              key="kernel")

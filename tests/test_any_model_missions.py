@@ -32,7 +32,7 @@ def _mission_text(knowledge: str, data: dict, footprint_cells: bool, rows: int, 
         on_instances = any(data["variables"][m].get("plate", "cell") != "cell" for m in measured)
         if on_instances or footprint_cells:
             sensors.append(f"  {sname}:\n    reads: {sname}\n    kind: footprint\n    cost: 1\n"
-                           f"    footprint: {{along: 6, across: 4, offset: 1}}\n    cell_coverage: 0.25")
+                           f"    footprint: {{along: 6, across: 4, offset: 1}}\n    cell_coverage: fraction>=0.25")
         else:
             sensors.append(f"  {sname}:\n    reads: {sname}\n    kind: local\n    cost: 2")
     return (f"geoplan-mission: 1\nname: generated\nknowledge: {knowledge}\n"

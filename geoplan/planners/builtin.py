@@ -1,4 +1,4 @@
-"""The baseline planners of the paper: random, fixed pattern and greedy (MODEL.md section 5)."""
+"""The baseline planners of the paper: random, fixed pattern and greedy (docs/model.md section 13)."""
 
 from __future__ import annotations
 
@@ -51,15 +51,22 @@ class FixedPlanner:
         for _ in range(len(self.pattern)):
             step = self.pattern[self.k % len(self.pattern)]
             self.k += 1
-            if step.sensor is not None and m.cost(step) > state.budget + 1e-12:
+            if m.cost(step) > state.budget + 1e-12:
                 continue
             for extra in range(4):
                 motion = step.motion if extra == 0 else Motion(f"{step.motion.name}(left{90 * extra})",
-                                                                step.motion.turn + 2 * extra, step.motion.advance)
+                                                                step.motion.turn + 2 * extra, step.motion.advance,
+                                                                step.motion.cost)
                 cand = Action(motion, step.sensor)
                 if action_mask(state.pose, [cand], m.rows, m.cols, state.budget, m.costs, m.obstacles)[0]:
                     return cand
         raise PlannerError("no step of the fixed pattern is possible here")
+
+    def finished(self, state: MissionState) -> bool:
+        """True once no step of the pattern that costs budget is affordable: the free steps
+        left (``[forward, none]``) would repeat for ever."""
+        m = state.mission
+        return not any(0.0 < m.cost(step) <= state.budget + 1e-12 for step in self.pattern)
 
     def update(self, action: Action, observation: Observation) -> None:
         pass

@@ -1,4 +1,4 @@
-"""Monte Carlo tree search over sensing actions (paper Alg. 1; MODEL.md section 5).
+"""Monte Carlo tree search over sensing actions (paper Alg. 1; docs/model.md section 13).
 
 A tree node is a pose, the sensor of the action that reached it and the remaining budget,
 with a visit count and the mean reward of the rollouts through it.  Each iteration selects
@@ -281,7 +281,10 @@ class MCTSPlanner:
         """A function ``seq -> reward`` running :func:`geoplan.planners._rollout.rollout`."""
         from . import _rollout
 
+        from knowledge.inference import Belief
+
         belief, rmap = state.belief, state.rmap
+        assert isinstance(belief, Belief)  # compiled rollouts run on the tree engine only (_rollout.supported)
         arr = _rollout.prepare(state.mission, belief, rmap)
         S, P, W = belief._S(), belief.plan.arrays, belief._W
         h_now = belief.entropy()

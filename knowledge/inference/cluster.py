@@ -650,7 +650,7 @@ class ClusterBelief:
                 if k == h:
                     pred += w * np.einsum("x,xi->i", cav, pp.psi[np.arange(p.kc), pstate, :])
                 else:
-                    q = np.bincount(pstate, weights=self.bel[k], minlength=pp.kp)[: pp.kp]
+                    q: np.ndarray = np.bincount(pstate, weights=self.bel[k], minlength=pp.kp)[: pp.kp].astype(float)
                     q = q / np.where(self.mw[f, j, : pp.kp] > 0, self.mw[f, j, : pp.kp], 1.0)
                     q = q / q.sum()
                     pred += w * np.einsum("x,p,xpi->i", cav, q, pp.psi)

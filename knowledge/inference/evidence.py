@@ -9,12 +9,12 @@ import numpy as np
 from ..errors import InferenceError
 from ..language import CELL
 from ..names import parse_node_name
-from .belief import Belief
+from .factory import AnyBelief
 
 __all__ = ["apply_evidence", "marginal_by_name"]
 
 
-def _locate(belief: Belief, name: str) -> tuple[str, tuple[int, int], int | None]:
+def _locate(belief: AnyBelief, name: str) -> tuple[str, tuple[int, int], int | None]:
     try:
         parsed = parse_node_name(name)
     except ValueError as exc:
@@ -38,7 +38,7 @@ def _locate(belief: Belief, name: str) -> tuple[str, tuple[int, int], int | None
     return parsed.variable, cell, inst
 
 
-def apply_evidence(belief: Belief, evidence: Mapping[str, str]) -> float:
+def apply_evidence(belief: AnyBelief, evidence: Mapping[str, str]) -> float:
     """Fold evidence in, in the order given; instances named in it are created.
 
     Template names without a cell (``Z_colour``) mean cell (0, 0) and instance 0.
@@ -51,7 +51,7 @@ def apply_evidence(belief: Belief, evidence: Mapping[str, str]) -> float:
     return dh
 
 
-def marginal_by_name(belief: Belief, name: str) -> dict[str, float]:
+def marginal_by_name(belief: AnyBelief, name: str) -> dict[str, float]:
     """``{state: probability}`` of a named latent node."""
     var, cell, inst = _locate(belief, name)
     m = belief.marginal(var, cell, inst)
