@@ -417,7 +417,7 @@ class _Checker:
                          "write 'inside: cell'", key="inside")
             ivars = [n for n in model.on_plate(plate) if not channel(n)]
             ki = int(np.prod([var[n].card for n in ivars])) if ivars else 1
-            kerns = [n for n in ivars if var[n].kernel is not None and var[n].kernel.radius > 0]
+            kerns = [n for n in ivars if (kv := var[n].kernel) is not None and kv.radius > 0]
             if ki > MAX_CLUSTER and ivars and model.targets:
                 self.err(headers[ivars[-1]]["name_pos"], f"the latent variables of one '{plate}' "
                          f"({', '.join(ivars)}) have {ki} joint states; the engine allows at most {MAX_CLUSTER}",
