@@ -22,7 +22,7 @@ __all__ = ["RESULTS", "FIELDS", "TIMING_FIELDS", "ResultsFile", "read_results", 
 #: The file name of the results in an experiment's output folder.
 RESULTS = "results.jsonl"
 #: The fields every row has (``error`` is None for a mission that finished).
-FIELDS = ("policy", "planner", "options", "budget", "trial", "seed", "information_gain", "accuracy",
+FIELDS = ("policy", "planner", "options", "budget", "trial", "seed", "start", "information_gain", "accuracy",
           "uniform_accuracy", "steps", "budget_spent", "spent", "readings", "plan_seconds", "mission_seconds",
           "cpu_seconds", "error")
 #: The fields that depend on the machine, the executor and the load: everything else in a

@@ -80,12 +80,12 @@ def run_task(mission: Mission, task: Task) -> dict[str, Any]:
             if sensor is not None:
                 spent[sensor] = spent.get(sensor, 0.0) + float(step["cost"])
                 readings[sensor] = readings.get(sensor, 0) + 1
-        row.update(information_gain=final["information_gain"], accuracy=final["accuracy"],
+        row.update(start=result.log["start"], information_gain=final["information_gain"], accuracy=final["accuracy"],
                    uniform_accuracy=final["uniform_accuracy"], steps=final["steps"],
                    budget_spent=final["budget_spent"], spent={k: _round(v) for k, v in spent.items()},
                    readings=readings, plan_seconds=_round(result.timings["total_plan_seconds"]), error=None)
     except Exception as exc:  # the mission's failure is its result; the experiment goes on
-        row.update(information_gain=None, accuracy=None, uniform_accuracy=None, steps=None, budget_spent=None,
+        row.update(start=None, information_gain=None, accuracy=None, uniform_accuracy=None, steps=None, budget_spent=None,
                    spent=None, readings=None, plan_seconds=None, error=f"{type(exc).__name__}: {exc}",
                    traceback="".join(traceback.format_exc(limit=-8)))
     row["mission_seconds"] = _round(time.perf_counter() - wall)
@@ -121,9 +121,13 @@ def _serial(mission: Mission, tasks: list[Task]) -> Iterator[Outcome]:
 def _local(mission: Mission, tasks: list[Task], workers: int) -> Iterator[Outcome]:
     import multiprocessing as mp
 
-    # 'spawn': workers start clean, with no copied locks or threads of this process
-    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_pool_init,
-                               initargs=(mission,))
+    # 'forkserver': workers start clean (no copied locks or threads of this process), forked
+    # from a server that has imported geoplan once, rather than importing it each ('spawn')
+    methods = mp.get_all_start_methods()
+    ctx = mp.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(["geoplan.experiments.runner", "geoplan.simulate", "geoplan.planners.mcts"])
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_pool_init, initargs=(mission,))
     try:
         futures: dict[Future, Task] = {pool.submit(_pool_task, t): t for t in tasks}
         for fut in as_completed(futures):
