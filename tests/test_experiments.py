@@ -334,6 +334,7 @@ def test_the_report_computes_what_it_says(small_run: Path) -> None:
     rows, _ = read_results(small_run / "results.jsonl")
     summary = load_summary(small_run)
     assert summary.policies == ["Random", "Greedy", "MCTS-3"] and summary.budgets == [4.0, 9.0]
+    assert summary.uniform_accuracy == pytest.approx(12 * 12 / 3)
 
     def values(policy: str, budget: float, metric: str) -> np.ndarray:
         got = sorted((r["trial"], r[metric]) for r in rows if r["policy"] == policy and r["budget"] == budget)

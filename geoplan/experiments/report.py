@@ -91,6 +91,8 @@ class Summary:
     runs: list[dict[str, Any]] = field(default_factory=list)
     reference: Reference | None = None
     experiment: dict[str, Any] = field(default_factory=dict)
+    #: the accuracy score of a uniform belief (cells / classes), where the rows say it
+    uniform_accuracy: float | None = None
 
     def cell(self, metric: str, policy: str, budget: float) -> Cell:
         return self.cells[(metric, policy, float(budget))]
@@ -189,8 +191,9 @@ def summarise(rows: list[dict[str, Any]], experiment: dict[str, Any] | None = No
                 totals[s] = totals.get(s, 0.0) + v
         whole = sum(totals.values())
         share[(p, b)] = {s: (v / whole if whole > 0 else 0.0) for s, v in totals.items()}
+    uniform = sorted({r["uniform_accuracy"] for r in rows if r.get("uniform_accuracy") is not None})
     return Summary(experiment.get("name", "experiment"), policies, budgets, cells, paired, len(rows), failures, cpu,
-                   share, list(runs or []), reference, experiment)
+                   share, list(runs or []), reference, experiment, uniform[0] if len(uniform) == 1 else None)
 
 
 def ranking(summary: Summary, metric: str, budget: float, paper: bool = False) -> list[str]:
@@ -258,7 +261,8 @@ def markdown(summary: Summary, figures: list[str] | None = None) -> str:
     lines.append("")
     for metric, title in METRICS.items():
         lines += [f"## {title}", "",
-                  "Mean (standard deviation) over the trials that finished"
+                  (f"A uniform belief scores {s.uniform_accuracy:.2f}. " if metric == "accuracy" and s.uniform_accuracy
+                   else "") + "Mean (standard deviation) over the trials that finished"
                   + ("; *paper*: the published mean (standard deviation); *z*: our mean minus the paper's in "
                      "standard errors of the difference." if ref else "."), ""]
         head = ["Policy"]

@@ -60,6 +60,10 @@ def budget_figure(summary: "Summary") -> "Figure":
             if paper:
                 ax.plot([b for b, _ in paper], [v[0] for _, v in paper], ls="--", marker="x", ms=4, lw=0.9,
                         color=_colour(i), alpha=0.7)
+        if metric == "accuracy" and summary.uniform_accuracy is not None:
+            ax.axhline(summary.uniform_accuracy, color="#888888", ls=":", lw=1.0)
+            ax.annotate("uniform belief", (budgets[0], summary.uniform_accuracy), fontsize=7, color="#666666",
+                        xytext=(0, 3), textcoords="offset points")
         ax.set_xlabel("budget")
         ax.set_title(title, fontsize=10)
         ax.set_xticks(budgets)
