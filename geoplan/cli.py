@@ -272,8 +272,14 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     if args.retry_failed and not args.resume:
         raise GeoplanError("--retry-failed completes an earlier run: add --resume")
     spec = load_experiment(args.spec).with_overrides(args.trials, args.budgets, args.policies)
-    summary = run_experiment(spec, args.output, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                             retry_failed=args.retry_failed, progress=not args.quiet, report=not args.no_report)
+    try:
+        summary = run_experiment(spec, args.output, workers=args.workers, scheduler=args.scheduler,
+                                 resume=args.resume, retry_failed=args.retry_failed, progress=not args.quiet,
+                                 report=not args.no_report)
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished missions are in {Path(args.output) / 'results.jsonl'}; run the same "
+              "command with --resume to complete them", file=sys.stderr)
+        return 130
     for note in summary.notes:
         print(f"note: {note}", file=sys.stderr)
     print(f"{spec.name}: {summary.ran} mission(s) run ({summary.failures} failed), {summary.already_done} already "

@@ -99,6 +99,19 @@ def test_the_shipped_spec_and_schema_agree() -> None:
     assert list(validator.iter_errors(dict(data, trials=0)))
 
 
+def test_the_documented_spec_is_the_shipped_one() -> None:
+    from test_schema import yaml_blocks
+
+    block = yaml_blocks(REPO / "docs" / "experiments.md")[0]
+    documented, shipped = yaml.safe_load(block), yaml.safe_load(PAPER_SPEC.read_text(encoding="utf-8"))
+    validator = jsonschema.Draft202012Validator(json.loads(schema_path().read_text(encoding="utf-8")))
+    assert not list(validator.iter_errors(documented))
+    norm = {name: p if isinstance(p, dict) else {"planner": p} for name, p in documented["policies"].items()}
+    assert norm == shipped["policies"]
+    assert {k: v for k, v in documented.items() if k not in ("policies", "description")} == \
+        {k: v for k, v in shipped.items() if k not in ("policies", "description")}
+
+
 @pytest.mark.parametrize("change, line, message, hint", [
     (("Random: random", "Random: randon"), 5, "policy 'Random' names the unknown planner 'randon'",
      "did you mean 'random'?"),
@@ -173,9 +186,16 @@ def test_pool_dask_and_serial_give_the_same_rows(spec_path: Path, tmp_path: Path
     spec = load_experiment(spec_path)
     serial = run_experiment(spec, tmp_path / "serial", workers=1, progress=False, report=False)
     pool = run_experiment(spec, tmp_path / "pool", workers=2, progress=False, report=False)
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
-        dask = run_experiment(spec, tmp_path / "dask", scheduler=client, progress=False, report=False)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp://",
+                      dashboard_address=None) as cluster:
+        # by address, as --scheduler tcp://HOST:PORT does
+        dask = run_experiment(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False,
+                              report=False)
+        with Client(cluster) as client:  # and with a client of one's own
+            again = run_experiment(spec.with_overrides(trials=1), tmp_path / "dask-client", scheduler=client,
+                                   progress=False, report=False)
+    assert again.ran == 6 and _sorted(read_results(tmp_path / "dask-client" / "results.jsonl")[0]) == \
+        [r for r in _sorted(read_results(tmp_path / "dask" / "results.jsonl")[0]) if r["trial"] == 0]
     assert (serial.executor, pool.executor, dask.executor) == ("serial", "local", "dask")
     assert serial.ran == pool.ran == dask.ran == 12
     rows = {name: read_results(tmp_path / name / "results.jsonl")[0] for name in ("serial", "pool", "dask")}
