@@ -100,9 +100,8 @@ def test_the_shipped_spec_and_schema_agree() -> None:
 
 
 def test_the_documented_spec_is_the_shipped_one() -> None:
-    from test_schema import yaml_blocks
-
-    block = yaml_blocks(REPO / "docs" / "experiments.md")[0]
+    text = (REPO / "docs" / "experiments.md").read_text(encoding="utf-8")
+    block = text.split("```yaml\n", 1)[1].split("```", 1)[0]
     documented, shipped = yaml.safe_load(block), yaml.safe_load(PAPER_SPEC.read_text(encoding="utf-8"))
     validator = jsonschema.Draft202012Validator(json.loads(schema_path().read_text(encoding="utf-8")))
     assert not list(validator.iter_errors(documented))
@@ -205,6 +204,21 @@ def test_pool_dask_and_serial_give_the_same_rows(spec_path: Path, tmp_path: Path
     # the missions differ from each other: the comparison is not trivially true
     assert len({r["information_gain"] for r in rows["pool"]}) > 6
     assert not set(TIMING_FIELDS) & set(_sorted(rows["pool"])[0])
+
+
+def test_a_worker_that_dies_is_recorded_and_the_others_complete(spec_path: Path) -> None:
+    from experiment_helpers import die_at_trial_one
+    from geoplan.experiments.runner import DIED, _local, _serial
+
+    spec = load_experiment(spec_path).with_overrides(policies=["Random"], trials=3)
+    outcomes = list(_local(spec.mission, spec.tasks(), 2, run=die_at_trial_one))
+    rows = {task.key: row for task, row, _ in outcomes}
+    assert len(outcomes) == len(rows) == 6
+    assert all(rows[k]["error"] == DIED for k in rows if k[2] == 1)
+    good = {k: r for k, r in rows.items() if k[2] != 1}
+    assert len(good) == 4 and all(r["error"] is None for r in good.values())
+    alone = {t.key: r for t, r, _ in _serial(spec.mission, [t for t in spec.tasks() if t.trial != 1])}
+    assert _sorted(list(good.values())) == _sorted(list(alone.values()))
 
 
 def test_results_do_not_depend_on_planner_parallelism(spec_path: Path) -> None:

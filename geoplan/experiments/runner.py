@@ -49,6 +49,25 @@ def _round(x: float) -> float:
     return float(f"{x:.12g}")
 
 
+def _head(task: Task) -> dict[str, Any]:
+    p = task.policy
+    return {"policy": p.name, "planner": p.planner, "options": dict(p.options), "budget": float(task.budget),
+            "trial": int(task.trial), "seed": int(task.seed)}
+
+
+def _error_row(task: Task, error: str, trace: str = "") -> dict[str, Any]:
+    """The row of a mission that failed: no scores, the error (and the last frames of its traceback)."""
+    row = _head(task)
+    row.update(start=None, information_gain=None, accuracy=None, uniform_accuracy=None, steps=None,
+               budget_spent=None, spent=None, readings=None, plan_seconds=None, mission_seconds=None,
+               cpu_seconds=None, error=error, traceback=trace)
+    return row
+
+
+#: The error recorded for a mission whose worker process died while running it alone.
+DIED = "WorkerDied: the process running the mission died (killed by a signal, or out of memory)"
+
+
 def run_task(mission: Mission, task: Task) -> dict[str, Any]:
     """Play one mission of an experiment and return its row (never raises for the mission's sake).
 
@@ -63,8 +82,7 @@ def run_task(mission: Mission, task: Task) -> dict[str, Any]:
 
     policy = task.policy
     options = dict(policy.options)
-    row: dict[str, Any] = {"policy": policy.name, "planner": policy.planner, "options": dict(policy.options),
-                           "budget": float(task.budget), "trial": int(task.trial), "seed": int(task.seed)}
+    row = _head(task)
     wall, cpu = time.perf_counter(), time.process_time()
     try:
         params = planner_parameters(policy.planner)
@@ -85,9 +103,7 @@ def run_task(mission: Mission, task: Task) -> dict[str, Any]:
                    budget_spent=final["budget_spent"], spent={k: _round(v) for k, v in spent.items()},
                    readings=readings, plan_seconds=_round(result.timings["total_plan_seconds"]), error=None)
     except Exception as exc:  # the mission's failure is its result; the experiment goes on
-        row.update(start=None, information_gain=None, accuracy=None, uniform_accuracy=None, steps=None, budget_spent=None,
-                   spent=None, readings=None, plan_seconds=None, error=f"{type(exc).__name__}: {exc}",
-                   traceback="".join(traceback.format_exc(limit=-8)))
+        row = _error_row(task, f"{type(exc).__name__}: {exc}", "".join(traceback.format_exc(limit=-8)))
     row["mission_seconds"] = _round(time.perf_counter() - wall)
     row["cpu_seconds"] = _round(time.process_time() - cpu)
     return row
@@ -118,25 +134,56 @@ def _serial(mission: Mission, tasks: list[Task]) -> Iterator[Outcome]:
         yield task, run_task(mission, task), ""
 
 
-def _local(mission: Mission, tasks: list[Task], workers: int) -> Iterator[Outcome]:
+def _new_pool(mission: Mission, workers: int) -> ProcessPoolExecutor:
     import multiprocessing as mp
 
     # 'forkserver': workers start clean (no copied locks or threads of this process), forked
     # from a server that has imported geoplan once, rather than importing it each ('spawn')
-    methods = mp.get_all_start_methods()
-    ctx = mp.get_context("forkserver" if "forkserver" in methods else "spawn")
+    ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
     if ctx.get_start_method() == "forkserver":
         ctx.set_forkserver_preload(["geoplan.experiments.runner", "geoplan.simulate", "geoplan.planners.mcts"])
-    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_pool_init, initargs=(mission,))
-    try:
-        futures: dict[Future, Task] = {pool.submit(_pool_task, t): t for t in tasks}
-        for fut in as_completed(futures):
+    return ProcessPoolExecutor(workers, mp_context=ctx, initializer=_pool_init, initargs=(mission,))
+
+
+def _local(mission: Mission, tasks: list[Task], workers: int,
+           run: Callable[[Task], dict[str, Any]] = _pool_task) -> Iterator[Outcome]:
+    """Run ``tasks`` on a pool of ``workers`` processes.
+
+    If a worker process dies (a signal, the memory exhausted), the pool breaks and every
+    unfinished mission with it.  The first unfinished ones (those that may have been
+    running) then run one by one, each in a pool of its own: the one whose process dies
+    again is recorded as failed (:data:`DIED`), and the rest continue on a new pool.
+    """
+    pending = list(tasks)  # in submission order
+    while pending:
+        pool = _new_pool(mission, workers)
+        broken = False
+        try:
+            futures: dict[Future, Task] = {pool.submit(run, t): t for t in pending}
+            for fut in as_completed(futures):
+                task = futures[fut]
+                try:
+                    row = fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    continue
+                pending.remove(task)
+                yield task, row, ""
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+        if not broken:
+            return
+        suspects, pending = pending[:workers + 1], pending[workers + 1:]
+        log.warning("a worker process died; running %d mission(s) one by one to find which", len(suspects))
+        for task in suspects:
+            alone = _new_pool(mission, 1)
             try:
-                yield futures[fut], fut.result(), ""
+                row = alone.submit(run, task).result()
             except BrokenProcessPool:
-                yield futures[fut], None, "a worker process died (killed, or out of memory)"
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+                row = _error_row(task, DIED)
+            finally:
+                alone.shutdown(wait=True, cancel_futures=True)
+            yield task, row, ""
 
 
 def _dask(mission: Mission, tasks: list[Task], scheduler: Any) -> Iterator[Outcome]:
@@ -159,9 +206,11 @@ def _dask(mission: Mission, tasks: list[Task], scheduler: Any) -> Iterator[Outco
         for fut in dask_completed(futures):
             task = futures[fut]
             try:
-                yield task, fut.result(), ""
-            except Exception as exc:  # a worker lost for good: the mission stays missing
-                yield task, None, f"the cluster lost the mission ({type(exc).__name__}: {exc})"
+                row = fut.result()
+            except Exception as exc:  # run_task does not raise: the workers running it died, again and again
+                row = _error_row(task, f"WorkerDied: the cluster gave up on the mission ({type(exc).__name__}: "
+                                       f"{exc})")
+            yield task, row, ""
     finally:
         if client is not scheduler:
             client.close()
