@@ -284,7 +284,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         print(f"note: {note}", file=sys.stderr)
     print(f"{spec.name}: {summary.ran} mission(s) run ({summary.failures} failed), {summary.already_done} already "
           f"done, {summary.missing} missing, of {summary.planned}; {summary.wall_seconds:.1f} s wall "
-          f"({summary.executor}, {summary.workers} worker(s))")
+          f"({summary.executor}" + (f", {summary.workers} worker(s))" if summary.workers else ")"))
     print(f"wrote {Path(args.output) / 'results.jsonl'}")
     if not args.no_report:
         print(f"wrote {Path(args.output) / 'report.md'}")

@@ -254,8 +254,8 @@ def markdown(summary: Summary, figures: list[str] | None = None) -> str:
     lines += [f"- experiment file: `{e.get('source', '?')}`; mission: `{e.get('mission', '?')}`",
               f"- {s.rows} missions recorded of {planned} planned; {n_fail} failed; trial *i* has seed "
               f"{e.get('seed', 0)} + *i* for every policy and budget (paired)",
-              "- replay one mission: `geoplan simulate PACK --planner PLANNER --option KEY=VALUE --budget B "
-              "--seed S -o OUT`"]
+              f"- replay one mission: `geoplan simulate {e.get('mission', 'PACK')} --planner PLANNER "
+              "[--option KEY=VALUE ...] --budget B --seed S -o OUT`"]
     if ref:
         lines.append(f"- published numbers: {ref.source}" + (f" ({ref.trials} trials each)" if ref.trials else ""))
     lines.append("")
@@ -321,7 +321,7 @@ def markdown(summary: Summary, figures: list[str] | None = None) -> str:
         lines += ["", "| run started (UTC) | executor | workers | missions run | failed | wall s | finished |",
                   "|---|---|---|---|---|---|---|"]
         for r in s.runs:
-            lines.append(f"| {r.get('started')} | {r.get('executor')} | {r.get('workers')} | {r.get('ran')} | "
+            lines.append(f"| {r.get('started')} | {r.get('executor')} | {r.get('workers') or 'cluster'} | {r.get('ran')} | "
                          f"{r.get('failures')} | {_f(r.get('wall_seconds'), 1)} | "
                          f"{'yes' if r.get('finished') else 'no'} |")
     lines.append("")

@@ -275,6 +275,7 @@ def run_experiment(spec: ExperimentSpec, outdir: str | Path, workers: int | None
         False, the report (:func:`geoplan.experiments.report.write_report`).
     workers
         Processes of the local pool (default: the cores available); 1 runs in this process.
+        Ignored with ``scheduler`` (the cluster's workers run the missions).
     scheduler
         A Dask scheduler address (``tcp://host:port``) or a ``distributed.Client``: run the
         missions on that cluster instead of the local pool.
@@ -326,7 +327,7 @@ def run_experiment(spec: ExperimentSpec, outdir: str | Path, workers: int | None
     done = {row_key(r) for r in rows}
     tasks = spec.tasks()
     todo = [t for t in tasks if t.key not in done]
-    n_workers = 1 if scheduler is not None else (workers or default_workers())
+    n_workers = 0 if scheduler is not None else (workers or default_workers())  # 0: the cluster's
     executor = "dask" if scheduler is not None else ("local" if n_workers > 1 else "serial")
     summary = RunSummary(out, len(tasks), len(tasks) - len(todo), executor=executor, workers=n_workers, notes=notes)
     runs: list[dict[str, Any]] = list(recorded.get("runs", [])) if recorded else []
@@ -334,7 +335,8 @@ def run_experiment(spec: ExperimentSpec, outdir: str | Path, workers: int | None
     started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     t0 = time.perf_counter()
     run_record: dict[str, Any] = {"started": started, "executor": executor, "workers": n_workers,
-                  "scheduler": None if scheduler is None else str(getattr(scheduler, "scheduler", scheduler)),
+                  "scheduler": None if scheduler is None else scheduler if isinstance(scheduler, str) else
+                  str(getattr(getattr(scheduler, "scheduler", None), "address", scheduler)),
                   "planned": len(tasks), "already_done": summary.already_done, "ran": 0, "failures": 0,
                   "wall_seconds": None, "finished": False}
     runs.append(run_record)
