@@ -400,6 +400,8 @@ def test_the_report_files(small_run: Path, capsys: pytest.CaptureFixture[str]) -
     c = summary.cell("information_gain", "Greedy", 9.0)
     assert f"| {c.mean:.2f} ({c.sd:.2f}) | 3.00 (0.50) | {c.z:.1f} |" in md
     assert "## Rankings" in md and "Greedy > Random" in md  # the paper's ranking at budget 4
+    pr = summary.pair("information_gain", 9.0, "Random", "Greedy")
+    assert f"| 9 | Random | Greedy | 4 | {pr.mean:.2f} ({pr.se:.2f}) | {pr.mean / pr.se:.1f} | " in md
     assert "## Paired comparisons" in md and "## Time" in md and "## Budget spent per sensor" in md
     with open(small_run / "tables.csv", newline="") as fh:
         table = list(csv.DictReader(fh))

@@ -290,14 +290,17 @@ def markdown(summary: Summary, figures: list[str] | None = None) -> str:
             lines.append(f"| {b:g} | {metric} | {_ranking_text(s, metric, b)} | "
                          f"{' > '.join(paper) if paper else 'n/a'} | {f'{agree}/{total}' if total else 'n/a'} |")
     lines += ["", "## Paired comparisons", "",
-              "Over the trials where both finished: mean of B - A (its standard error), the trials where B is "
-              "higher / tied / lower, and the two-sided Wilcoxon signed-rank test of the differences.", ""]
+              "Over the trials where both finished: mean of B - A (its standard error), t = mean / se, the trials "
+              "where B is higher / tied / lower, and the two-sided Wilcoxon signed-rank test of the differences.",
+              ""]
     for metric, title in METRICS.items():
-        lines += [f"### {title}", "", "| budget | A | B | n | mean B - A (se) | B higher / tied / lower | W | p |",
-                  "|---|---|---|---|---|---|---|---|"]
+        lines += [f"### {title}", "",
+                  "| budget | A | B | n | mean B - A (se) | t | B higher / tied / lower | Wilcoxon W | p |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for pr in s.paired:
             if pr.metric == metric:
-                lines.append(f"| {pr.budget:g} | {pr.a} | {pr.b} | {pr.n} | {_f(pr.mean)} ({_f(pr.se)}) | "
+                t = pr.mean / pr.se if pr.mean is not None and pr.se else None
+                lines.append(f"| {pr.budget:g} | {pr.a} | {pr.b} | {pr.n} | {_f(pr.mean)} ({_f(pr.se)}) | {_f(t, 1)} | "
                              f"{pr.wins} / {pr.ties} / {pr.losses} | {_f(pr.statistic, 1)} | {_p(pr.p)} |")
         lines.append("")
     sensors = sorted({k for v in s.sensor_share.values() for k in v})
