@@ -260,6 +260,10 @@ def cmd_schema(args: argparse.Namespace) -> int:
     from knowledge.schema import schema_path
 
     path = schema_path()
+    if args.experiment:
+        from geoplan.experiments import schema_path as experiment_schema
+
+        path = experiment_schema()
     print(path if args.path else path.read_text(encoding="utf-8"))
     return 0
 
@@ -417,6 +421,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = add("schema", cmd_schema, "print the JSON Schema of knowledge files (for editors)")
     sp.add_argument("--path", action="store_true", help="print where the schema file is instead")
+    sp.add_argument("--experiment", action="store_true", help="the schema of experiment files instead")
     return p
 
 

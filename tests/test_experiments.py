@@ -88,7 +88,9 @@ def test_paired_trials_meet_the_same_world_and_start(spec_path: Path) -> None:
     assert starts[0] != starts[1]
 
 
-def test_the_shipped_spec_and_schema_agree() -> None:
+def test_the_shipped_spec_and_schema_agree(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["schema", "--experiment", "--path"]) == 0
+    assert capsys.readouterr().out.strip() == str(schema_path())
     schema = json.loads(schema_path().read_text(encoding="utf-8"))
     jsonschema.Draft202012Validator.check_schema(schema)
     validator = jsonschema.Draft202012Validator(schema)
@@ -252,6 +254,10 @@ def test_an_outdir_with_results_needs_resume(spec_path: Path, tmp_path: Path) ->
     with pytest.raises(GeoplanError, match="policy 'Random' was random"):
         changed = replace(spec, policies=[replace(spec.policies[0], planner="greedy")])
         run_experiment(changed, tmp_path, workers=1, resume=True, progress=False, report=False)
+    # the rows themselves are checked too, should experiment.json be lost
+    (tmp_path / "experiment.json").unlink()
+    with pytest.raises(GeoplanError, match="trial 0 was played with seed 5, this experiment gives it 6"):
+        run_experiment(replace(spec, seed=6), tmp_path, workers=1, resume=True, progress=False, report=False)
 
 
 def test_a_run_killed_by_sigkill_resumes_with_every_mission_once(tmp_path: Path, mars_pack: Path) -> None:

@@ -250,6 +250,22 @@ def _check_resumable(spec: ExperimentSpec, recorded: dict[str, Any], outdir: Pat
                                f"now {p.planner} with {p.options}; rename the changed policy, or {how}")
 
 
+def _check_rows(spec: ExperimentSpec, rows: list[dict[str, Any]], path: Path) -> None:
+    """The rows to complete must be those this experiment would write (even without experiment.json)."""
+    how = "run the original experiment with --resume, or write into a new folder"
+    for r in rows:
+        try:
+            p = spec.policy(r["policy"])
+        except KeyError:
+            continue  # a policy left out of this run (--policies): its rows stay as they are
+        if (r.get("planner"), r.get("options")) != (p.planner, p.options):
+            raise GeoplanError(f"{path}: policy '{p.name}' was {r.get('planner')} with options {r.get('options')}, "
+                               f"now {p.planner} with {p.options}; rename the changed policy, or {how}")
+        if r.get("seed") != spec.seed + int(r["trial"]):
+            raise GeoplanError(f"{path}: trial {r['trial']} was played with seed {r.get('seed')}, this experiment "
+                               f"gives it {spec.seed + int(r['trial'])} (base seed {spec.seed}); {how}")
+
+
 def _merged(old: dict[str, Any] | None, spec: ExperimentSpec) -> dict[str, Any]:
     """The experiment as recorded: this run's, with the policies and budgets of earlier runs kept."""
     new = spec.to_json()
@@ -314,6 +330,8 @@ def run_experiment(spec: ExperimentSpec, outdir: str | Path, workers: int | None
     if resume and recorded is not None:
         _check_resumable(spec, recorded, out)
     rows, cut = read_results(results)
+    if resume:
+        _check_rows(spec, rows, results)
     notes = []
     failed = {row_key(r) for r in rows if r.get("error")}
     if cut or (retry_failed and failed):
