@@ -160,10 +160,14 @@ class ExperimentSpec:
 
     def to_json(self) -> dict[str, Any]:
         """What a run records of its experiment (``OUTDIR/experiment.json``)."""
-        return {"name": self.name, "description": self.description, "source": self.source,
-                "mission": self.mission.source, "fingerprint": self.fingerprint, "seed": self.seed,
+        return {"name": self.name, "description": self.description, "source": _absolute(self.source),
+                "mission": _absolute(self.mission.source), "fingerprint": self.fingerprint, "seed": self.seed,
                 "trials": self.trials, "budgets": self.budgets, "policies": [p.to_json() for p in self.policies],
                 "reference": self.reference.to_json() if self.reference else None}
+
+
+def _absolute(path: str) -> str:
+    return str(Path(path).resolve()) if path else path
 
 
 def schema_path() -> Path:
