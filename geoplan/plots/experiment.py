@@ -109,12 +109,16 @@ def paired_figure(summary: "Summary") -> "Figure":
     nb = len(summary.budgets)
     pairs = [(a, b) for pr in summary.paired for a, b in [(pr.a, pr.b)]]
     labels = list(dict.fromkeys(f"{b} - {a}" for a, b in pairs))
-    fig = _figure(max(3.4 * nb, 4.5), 1.2 + 0.32 * len(labels) * len(METRICS))
+    fig = _figure(max(3.4 * nb, 4.5), max(1.2 + 0.32 * len(labels) * len(METRICS), 2.4 * len(METRICS)))
     axes = np.atleast_2d(fig.subplots(len(METRICS), nb, squeeze=False))
     for r, (metric, title) in enumerate(METRICS.items()):
         for c, budget in enumerate(summary.budgets):
             ax = axes[r, c]
             prs = [pr for pr in summary.paired if pr.metric == metric and pr.budget == budget]
+            if not prs:
+                ax.text(0.5, 0.5, "one policy: no pairs", ha="center", va="center", transform=ax.transAxes)
+                ax.set_axis_off()
+                continue
             ys = np.arange(len(prs))
             means = [pr.mean if pr.mean is not None else np.nan for pr in prs]
             errs = [1.96 * pr.se if pr.se is not None else 0.0 for pr in prs]
