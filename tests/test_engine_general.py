@@ -167,3 +167,56 @@ def test_new_belief_picks_the_engine() -> None:
     mars = knowledge.load("domains/mars")
     assert isinstance(new_belief(mars, 2, 2), Belief)
     assert isinstance(new_belief(mars, 2, 2, engine="cluster"), ClusterBelief)
+
+
+@pytest.mark.parametrize("engine", ["tree", "cluster"])
+def test_no_false_impossible_from_underflow_on_either_engine(engine: str) -> None:
+    model = knowledge.load("domains/mars")
+    b = new_belief(model, 1, 1, engine=engine)
+    i = b.add_instance("rock", (0, 0))
+    for _ in range(400):
+        b.update("Z_colour", (0, 0), "dark", instance=i)
+    b.update("F_colour", (0, 0), [0.0, 1.0, 1.0], instance=i)
+    b.update("B", (0, 0), [1e-200, 1.0, 1.0])
+    b.update("B", (0, 0), [1e-200, 1.0, 1.0])
+    assert np.isfinite(b.entropy())
+    with pytest.raises(InferenceError, match="probability zero"):  # real impossibility still raises
+        b.update("F_colour", (0, 0), "dark", instance=i)
+
+
+@pytest.mark.parametrize("engine", ["tree", "cluster"])
+def test_handles_batch_equals_one_by_one(engine: str) -> None:
+    model = knowledge.load("domains/mars")
+    rng = np.random.default_rng(11)
+    a, b = new_belief(model, 3, 3, engine=engine), new_belief(model, 3, 3, engine=engine)
+    members = []
+    for r in range(3):
+        for c in range(3):
+            for x in (a, b):
+                i = x.add_instance("rock", (r, c))
+            members.append(((r, c), i))
+    vals = rng.integers(0, 3, len(members))
+    rows = rng.random((len(members), 3)) + 0.1
+    for (cell, i), v, row in zip(members, vals, rows):
+        a.update("Z_colour", cell, int(v), instance=i)
+        a.update("Z_size", cell, row, instance=i)
+    hb = b.instance_handles("rock", members)
+    b.update_handles("Z_colour", hb, vals)
+    b.update_handles("Z_size", hb, rows)
+    a.refine(tol=1e-10, max_iter=1000), b.refine(tol=1e-10, max_iter=1000)  # the fixed point, whatever the order
+    tol = 1e-8
+    assert np.abs(a.marginals_flat() - b.marginals_flat()).max() < tol
+
+
+def test_update_many_takes_likelihood_rows_and_says_what_was_applied() -> None:
+    model = knowledge.load("domains/mars")
+    b = Belief(model, 2, 2)
+    rows = np.array([[0.9, 0.05, 0.05], [0.2, 0.5, 0.3]])
+    b.update_many("U", [(0, 0), (1, 1)], rows)
+    i = b.add_instance("rock", (0, 0))
+    b.update("F_colour", (0, 0), "dark", instance=i)
+    with pytest.raises(InferenceError, match="probability zero"):
+        b.update("F_colour", (0, 0), "light", instance=i)
+    with pytest.raises(InferenceError, match="the 1 reading"):
+        b.update_many("F_colour", [(0, 0), (0, 0)], np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+                      instances=[i, i])

@@ -73,7 +73,13 @@ class Belief:
     def __init__(self, model: KnowledgeModel, rows: int, cols: int, capacity: int = 64,
                  plan: OnlinePlan | None = None) -> None:
         self.model = model
-        self.plan = plan if plan is not None else compile_plan(model, rows, cols)
+        if plan is None:  # compiled once per model and grid, kept with the model (plans are read-only)
+            plans = model.__dict__.setdefault("_tree_plans", {})
+            key = (int(rows), int(cols))
+            if key not in plans:
+                plans[key] = compile_plan(model, *key)
+            plan = plans[key]
+        self.plan = plan
         p = self.plan
         k, kmax, n = len(p.prior), p.kmax, p.n_cells
         width = p.win_idx.shape[2]
@@ -459,9 +465,75 @@ class Belief:
             if p.type_bare[t] and done < n:
                 self.n_copies -= n - done  # drop the unused fresh copies (they are the last ones)
         else:
-            return sum(self.update(variable, cell, int(v)) for cell, v in zip(cells, vals))
+            total = 0.0
+            for k, (cell, v) in enumerate(zip(cells, vals)):
+                try:
+                    total += self.update(variable, cell, v if vals.ndim > 1 else int(v))
+                except InferenceError as exc:
+                    raise InferenceError(f"{exc} (the {k} reading(s) before it in this batch were folded in)") from None
+            return total
         if done < n:
-            self._impossible({variable: int(vals[done]) if vals.ndim == 1 else vals[done]}, inst[done], cells[done])
+            try:
+                self._impossible({variable: int(vals[done]) if vals.ndim == 1 else vals[done]}, inst[done], cells[done])
+            except InferenceError as exc:
+                raise InferenceError(f"{exc} (the {done} reading(s) before it in this batch were folded in)") from None
+        return float(dh)
+
+    # -- handles: the compiled rate from Python ----------------------------------------------
+    def instance_handles(self, plate: str, members: Sequence[tuple[Cell, int]]) -> np.ndarray:
+        """Handles of instances ``(cell, index)`` of ``plate`` for :meth:`update_handles`.
+
+        A handle stays valid for the life of the belief (not across :meth:`trial` blocks
+        that created the instance).
+        """
+        types = self.plan.types_on(plate)
+        if not types:
+            raise InferenceError(f"plate '{plate}' has no variables the belief keeps")
+        out = np.empty(len(members), dtype=np.int64)
+        for k, (cell, i) in enumerate(members):
+            insts = self._instances.get((plate, self._cell(cell)), [])
+            if not 0 <= int(i) < len(insts):
+                raise InferenceError(f"cell {tuple(cell)} holds {len(insts)} instance(s) of '{plate}', not #{i}")
+            out[k] = insts[int(i)][0]
+        return out
+
+    def update_handles(self, variable: str, handles: np.ndarray, values: np.ndarray) -> float:
+        """Fold one reading of ``variable`` into each instance of ``handles`` (from
+        :meth:`instance_handles`), in order, in one compiled loop: the engine's own rate.
+
+        ``values``: state indices, shape (n,), or likelihood rows, shape (n, K).  When a reading
+        is impossible, the ones before it stay folded in and the error says how many.
+        Returns the entropy change of the targets (bits).
+        """
+        p = self.plan
+        if variable not in p.chan_names:
+            raise InferenceError(f"'{variable}' is not a reading of an instance (readings: {', '.join(p.chan_names)})")
+        ch = p.channel_of(variable)
+        t = p.type_of_channel(ch)
+        handles = np.ascontiguousarray(handles, dtype=np.int64)
+        if np.any((handles < 0) | (handles >= self.n_copies)) or np.any(self.copy_type[handles] != t):
+            raise InferenceError(f"handles must come from instance_handles() for the plate '{variable}' is read on")
+        card = self.model.variables[variable].card
+        vals = np.asarray(values)
+        n = len(handles)
+        liks = np.zeros((n, 1, p.kmax))
+        if vals.ndim == 1:
+            if vals.shape[0] != n or vals.dtype.kind not in "iu" or np.any((vals < 0) | (vals >= card)):
+                raise InferenceError(f"values of '{variable}' must be {n} state indices in 0..{card - 1}")
+            liks[np.arange(n), 0, vals] = 1.0
+        elif vals.shape == (n, card) and np.all(np.isfinite(vals)) and np.all(vals >= 0) and np.all(vals.max(axis=1) > 0):
+            liks[:, 0, :card] = vals / vals.max(axis=1, keepdims=True)
+        else:
+            raise InferenceError(f"values of '{variable}' must be {n} state indices or {n} likelihood rows of {card} "
+                                 "finite non-negative numbers, not all zero")
+        if self._journal is not None:
+            for c in handles:
+                self._touch_window(int(c))
+        done, dh = K.update_batch(handles, np.array([ch], dtype=np.int64), liks, *self._kernel_args())
+        if done < n:
+            raise InferenceError(f"reading {done} of the batch ({variable} of handle {int(handles[done])}) has "
+                                 f"probability zero given the evidence so far; the {done} reading(s) before it were "
+                                 "folded in, none after it")
         return float(dh)
 
     def _kernel_args(self) -> tuple:

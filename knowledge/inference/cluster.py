@@ -58,6 +58,11 @@ class _Snapshot:
     registry: tuple
 
 
+_PER_FACTOR = ("fh", "fk", "fp", "fkp", "G", "mh", "mw")
+_PER_EDGE = ("enext", "ef", "eslot")
+_PER_CELL = ("logloc", "bel", "ent", "head")
+
+
 class ClusterBelief:
     """Marginals of a tiled network's latent variables, kept at a converged fixed point.
 
@@ -127,16 +132,27 @@ class ClusterBelief:
         self._in_trial = False
         self.last_updates = 0
         self._scratch()
-        for i, name in enumerate(p.ckern_vars):
-            kp_i = int(p.ckern_kp[i])
+        start = p.__dict__.get("_initial")
+        if start is None:  # the converged prior, computed once per plan and copied afterwards
+            for i, name in enumerate(p.ckern_vars):
+                kp_i = int(p.ckern_kp[i])
+                for c in range(n):
+                    self._add_factor(c, int(p.ckern_kid[i]), int(p.ckern_par[i]), kp_i, p.ckern_G[i, :, :kp_i])
+            self._pending.clear()
             for c in range(n):
-                self._add_factor(c, int(p.ckern_kid[i]), int(p.ckern_par[i]), kp_i, p.ckern_G[i, :, :kp_i])
-        self._pending.clear()
-        for c in range(n):
-            self._recompute(c)
-        if p.ckern_vars:
-            self._pending.extend(range(self.n_f))
-            self._run(self.tol, self.max_sweeps * max(self.n_f, 1))
+                self._recompute(c)
+            if p.ckern_vars:
+                self._pending.extend(range(self.n_f))
+                self._run(self.tol, self.max_sweeps * max(self.n_f, 1))
+            nf, ne = self.n_f, self.n_e
+            p.__dict__["_initial"] = (nf, ne, {k: getattr(self, k)[: (nf if k in _PER_FACTOR else ne if k in _PER_EDGE
+                                                                        else len(getattr(self, k)))].copy()
+                                               for k in _PER_FACTOR + _PER_EDGE + _PER_CELL})
+        else:
+            nf, ne, arrays = start
+            for k, v in arrays.items():
+                getattr(self, k)[: len(v)] = v
+            self.n_f, self.n_e = nf, ne
 
     def _scratch(self) -> None:
         p = self.plan
@@ -541,6 +557,33 @@ class ClusterBelief:
                 if isinstance(v, np.ndarray) and v.ndim == 0:
                     v = int(v)
                 self._fold(variable, self._cell(cell), v, None if instances is None else int(instances[k]))
+        return self.entropy() - h0
+
+    def instance_handles(self, plate: str, members: Sequence[tuple[Cell, int]]) -> np.ndarray:
+        """Handles of instances ``(cell, index)`` of ``plate`` for :meth:`update_handles`."""
+        return np.array([self._instance_id(plate, self._cell(c), int(i), plate) for c, i in members], dtype=np.int64)
+
+    def update_handles(self, variable: str, handles: np.ndarray, values: np.ndarray) -> float:
+        """Fold one reading of ``variable`` into each instance of ``handles`` and propagate once
+        (all or nothing)."""
+        var = self.model.variables.get(variable)
+        if var is None or var.plate == CELL:
+            raise InferenceError(f"'{variable}' is not a reading of an instance")
+        plate = var.plate
+        cells = {}
+        for (pl, cell), ids in self._instances.items():
+            if pl == plate:
+                for k, i in enumerate(ids):
+                    cells[i] = (cell, k)
+        vals = np.asarray(values)
+        h0 = self.entropy()
+        with self.deferred():
+            for k, hnd in enumerate(np.asarray(handles, dtype=np.int64)):
+                if int(hnd) not in cells:
+                    raise InferenceError(f"handle {int(hnd)} is not an instance of plate '{plate}'")
+                cell, idx = cells[int(hnd)]
+                v = vals[k]
+                self._fold(variable, cell, int(v) if vals.ndim == 1 else v, idx)
         return self.entropy() - h0
 
     def survey(self, plate: str, cell: Cell, subcells: int, found: int | None = None) -> float:

@@ -31,6 +31,9 @@ OK = 0
 IMPOSSIBLE = 1
 
 _LOG2E = 1.4426950408889634
+#: what a product of non-zero likelihoods that underflowed is kept at (relative to the largest,
+#: which is 1): a run of small but consistent readings never turns into a false "impossible"
+_FLOOR = 1e-300
 
 
 @njit(cache=True)
@@ -273,7 +276,10 @@ def update_copy(c, chans, liks, node_local, node_liks, S, P, W, track) -> tuple[
             s = 0.0
             for v in range(chan_card[ch]):
                 s += chan_cpt[ch, x, v] * liks[r, v]
+            old = lam[c, node, x]
             lam[c, node, x] *= s
+            if lam[c, node, x] == 0.0 and old > 0.0 and s > 0.0:
+                lam[c, node, x] = _FLOOR  # an underflow, not an impossibility (docs/engine.md, Numerics)
             if lam[c, node, x] > m:
                 m = lam[c, node, x]
         if m <= 0.0:
@@ -287,7 +293,10 @@ def update_copy(c, chans, liks, node_local, node_liks, S, P, W, track) -> tuple[
             node = node_local[r]
             m = 0.0
             for x in range(node_card[f + node]):
+                old = lam[c, node, x]
                 lam[c, node, x] *= node_liks[r, x]
+                if lam[c, node, x] == 0.0 and old > 0.0 and node_liks[r, x] > 0.0:
+                    lam[c, node, x] = _FLOOR
                 if lam[c, node, x] > m:
                     m = lam[c, node, x]
             if m <= 0.0:
