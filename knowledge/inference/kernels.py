@@ -627,3 +627,77 @@ def sample_update_batch(copies, chans, out, rng, S, P, W, track):
             break
         _mark_window(c, S[0], S[1], P[3], P[10], dirty)
     return done, (_refresh_dirty(dirty, marg, ent) if track else 0.0)
+
+
+@njit(cache=True)
+def index_copies(start, end, copy_type, copy_cell, type_kernel, win_idx, cell_head, cell_next, cell_copy, n_e) -> int:
+    """Append copies ``start..end-1`` to the per-cell lists of the copies whose window holds the
+    cell (linked lists: ``cell_head[i]``, ``cell_next[e]``, ``cell_copy[e]``); returns the edge count."""
+    for c in range(start, end):
+        t = copy_type[c]
+        kern = type_kernel[t]
+        for j in range(win_idx.shape[2]):
+            i = win_idx[kern, copy_cell[c], j]
+            if i < 0:
+                break
+            cell_copy[n_e] = c
+            cell_next[n_e] = cell_head[i]
+            cell_head[i] = n_e
+            n_e += 1
+    return n_e
+
+
+@njit(cache=True)
+def sweep_local(queue, n_queue, inq, cell_head, cell_next, cell_copy, tol, max_updates, S, P, W):
+    """Residual loopy BP: re-send the queued copies; when a copy's message to a cell moves by more
+    than ``tol``, queue every other copy whose window holds that cell.  ``queue`` is a ring
+    buffer of capacity ``len(inq)`` (one slot per copy).  Returns (status, updates, converged)."""
+    copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
+    prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, \
+        chan_cpt, win_idx, win_w = P
+    buf, cav, mu, expect, norm, saved, g, states, scratch = W
+    cap = inq.shape[0]
+    start = 0
+    count = n_queue
+    updates = 0
+    K = prior.shape[0]
+    while count > 0:
+        if updates >= max_updates:
+            while count > 0:
+                inq[queue[start]] = 0
+                start = (start + 1) % cap
+                count -= 1
+            return OK, updates, False
+        c = queue[start]
+        start = (start + 1) % cap
+        count -= 1
+        inq[c] = 0
+        t = copy_type[c]
+        kern = type_kernel[t]
+        cell = copy_cell[c]
+        nw = adf_message(c, gst[c], cell, kern, win_idx, win_w, msg, ev, zc, prior, 0.0, cav, mu, expect, norm)
+        if nw < 0:
+            return IMPOSSIBLE, updates, False
+        # which window cells move by more than tol
+        for j in range(nw):
+            d = 0.0
+            for l in range(K):
+                x = abs(mu[j, l] - msg[c, j, l])
+                if x > d:
+                    d = x
+            expect[j] = d
+        _apply(c, cell, kern, nw, win_idx, msg, ev, zc, mu, cav, norm, marg, ent, False)
+        updates += 1
+        for j in range(nw):
+            if expect[j] <= tol:
+                continue
+            i = win_idx[kern, cell, j]
+            e = cell_head[i]
+            while e >= 0:
+                o = cell_copy[e]
+                if o != c and inq[o] == 0:
+                    inq[o] = 1
+                    queue[(start + count) % cap] = o
+                    count += 1
+                e = cell_next[e]
+    return OK, updates, True
