@@ -138,6 +138,8 @@ class Belief:
         new._surveys = dict(self._surveys)
         new._survey_factor = {key: v.copy() for key, v in self._survey_factor.items()}
         new._journal = None
+        if getattr(self, "_conv_marg", None) is not None:
+            new._conv_marg = self._conv_marg.copy()
         new._scratch()
         return new
 
@@ -156,7 +158,9 @@ class Belief:
         }
         return {"ev": self.ev, "zc": self.zc, "marg": self.marg, "ent": self.ent, "copy_type": self.copy_type[:n],
                 "copy_cell": self.copy_cell[:n], "lam": self.lam[:n], "msg": self.msg[:n], "gst": self.gst[:n],
-                "registry": np.array(json.dumps(registry))}
+                "registry": np.array(json.dumps(registry)),
+                "conv_marg": getattr(self, "_conv_marg", None) if getattr(self, "_conv_marg", None) is not None
+                else np.zeros((0, self.marg.shape[1]))}
 
     @classmethod
     def from_arrays(cls, model: KnowledgeModel, arrays: Mapping[str, np.ndarray]) -> "Belief":
@@ -174,6 +178,8 @@ class Belief:
         for name in ("copy_type", "copy_cell", "lam", "msg", "gst"):
             getattr(b, name)[:n] = arrays[name]
         b.n_copies = n
+        if "conv_marg" in arrays and len(arrays["conv_marg"]):
+            b._conv_marg = np.array(arrays["conv_marg"], dtype=float)
         b._instances = {(plate, tuple(cell)): [list(x) for x in lst] for plate, cell, lst in reg["instances"]}
         b._cell_units = {(int(t), tuple(cell)): int(c) for t, cell, c in reg["cell_units"]}
         b._surveys = {(plate, tuple(cell)): (int(v[0]), int(v[1])) for plate, cell, v in reg["surveys"]}
