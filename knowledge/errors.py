@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ["Diagnostic", "GeoplanError", "KnowledgeError", "InferenceError", "ExpansionTooLarge"]
+__all__ = ["Diagnostic", "GeoplanError", "KnowledgeError", "InferenceError", "ExpansionTooLarge", "PerceptionError"]
 
 
 class GeoplanError(Exception):
@@ -59,6 +59,10 @@ class ExpansionTooLarge(GeoplanError, ValueError):
 
 class InferenceError(GeoplanError, ValueError):
     """Inference cannot proceed, e.g. the evidence has probability zero."""
+
+
+class PerceptionError(GeoplanError, ValueError):
+    """An image cannot be perceived: not an image, empty, or of the wrong size or type."""
 
 
 @dataclass
