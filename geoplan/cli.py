@@ -189,7 +189,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise GeoplanError(f"{out}: cannot create the output folder ({exc.strerror})") from None
     explain = (lambda step, diag: print(f"step {step}:\n{_explain(diag)}", file=sys.stderr)) \
         if args.explain else None
-    result = run_mission(mission, args.planner, args.seed, _options(args.option), progress, explain)
+    observe = None
+    if args.camera == "render":
+        from geoplan.perception import Perception, load_perception, render_observer
+
+        pack = Path(mission.source).parent if mission.source else Path(args.path)
+        observe = render_observer(Perception(load_perception(args.perception or pack, mission.model)))
+    result = run_mission(mission, args.planner, args.seed, _options(args.option), progress, explain, observe)
     if tty:
         print(file=sys.stderr)
     files = write_mission_outputs(result, mission, args.output, animate=args.animate)
@@ -198,6 +204,38 @@ def cmd_simulate(args: argparse.Namespace) -> int:
           f"(uniform {f['uniform_accuracy']:.2f}) after {f['steps']} steps")
     for path in files:
         print(f"wrote {path}")
+    return 0
+
+
+def _perception_module():
+    try:
+        import geoplan.perception as perception
+    except ImportError as exc:  # scikit-image is an optional extra
+        raise GeoplanError(f"perception needs scikit-image ({exc}); install it with pip install 'geoplan[perception]'") \
+            from None
+    return perception
+
+
+def cmd_perceive(args: argparse.Namespace) -> int:
+    from geoplan.sources import load_source
+
+    perception = _perception_module()
+    model = load_source(args.domain)
+    config = perception.load_perception(args.domain, model)
+    ground = perception.read_image(args.ground) if args.ground else None
+    pipeline = perception.Perception(config, ground)
+    image = perception.read_image(args.image)
+    result, rocks = pipeline.perceive(image)
+    print(f"{args.image}: {len(rocks)} rock(s)")
+    for k, rock in enumerate(rocks, start=1):
+        cats = ", ".join(f"{f.variable}={f.states[rock.categories[f.variable]]}" for f in config.features.values())
+        print(f"  rock {k}: centroid ({rock.centroid[1]:.1f}, {rock.centroid[0]:.1f}) px, {rock.pixels} px; "
+              f"circularity {rock.circularity:.3f}, size {rock.size:.2f} sub-cells^2, colour {rock.colour:.3f}; {cats}")
+    if args.output:
+        from geoplan.perception.overlay import write_overlay
+
+        write_overlay(image, result, rocks, args.output)
+        print(f"wrote {args.output}")
     return 0
 
 
@@ -331,6 +369,18 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--explain", action="store_true",
                     help="print each decision's root children (visits, mean reward, UCB) on stderr (mcts)")
     sp.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    sp.add_argument("--camera", choices=["ideal", "render"], default="ideal",
+                    help="ideal: readings drawn from the sensor models (default); render: the camera renders "
+                         "images and perception reads them (needs geoplan[perception])")
+    sp.add_argument("--perception", metavar="PATH", help="perception file for --camera render (default: the "
+                    "pack's perception.yaml)")
+
+    sp = add("perceive", cmd_perceive, "find the rocks in a camera image and their feature categories")
+    sp.add_argument("image", metavar="IMAGE", help="camera image (PNG, JPEG, ...) of the camera's size")
+    sp.add_argument("--domain", required=True, metavar="PATH", help="domain pack (with perception.yaml) or pack name")
+    sp.add_argument("--ground", metavar="IMAGE", help="bare-ground training image (default: one rendered from the "
+                    "pack's scene ranges)")
+    sp.add_argument("-o", "--output", metavar="FILE", help="overlay to write: superpixel borders, rock/shadow labels")
 
     sp = add("init", cmd_init, "start an on-board mission: write an empty state file")
     sp.add_argument("path", metavar="PATH", help="domain pack or mission file")

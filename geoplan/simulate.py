@@ -18,7 +18,7 @@ from knowledge.inference import Belief, accuracy_score
 from .mission import Mission
 from .planners import MissionState, PlannerError, make_planner
 from .rover import Pose, action_mask, apply_motion
-from .sensors import Observation, RoverMap, assimilate, observe_world
+from .sensors import Observation, RoverMap, SensorSpec, assimilate, observe_world
 from .world import World, generate_world
 
 __all__ = ["MissionResult", "run_mission", "mission_rngs", "start_pose", "log_entry"]
@@ -77,8 +77,15 @@ def log_entry(step: int, pose: Pose, action_name: str, cost: float, budget_left:
 
 def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str, Any] | None = None,
                 progress: Callable[[dict[str, Any]], None] | None = None,
-                explain: Callable[[int, dict[str, Any]], None] | None = None) -> MissionResult:
-    """Play one mission with the planner ``planner``; the same seed gives the same log."""
+                explain: Callable[[int, dict[str, Any]], None] | None = None,
+                observe: Callable[[World, SensorSpec, Pose, RoverMap, np.random.Generator], Observation] | None = None,
+                ) -> MissionResult:
+    """Play one mission with the planner ``planner``; the same seed gives the same log.
+
+    ``observe`` replaces :func:`~geoplan.sensors.observe_world` as the source of readings
+    (e.g. :func:`geoplan.perception.render_observer`: rendered images read by perception).
+    """
+    read = observe_world if observe is None else observe
     rngs = mission_rngs(seed)
     world = generate_world(mission.model, mission.rows, mission.cols, mission.subgrid, rngs["world"], mission.regions)
     pose = start_pose(mission, rngs["start"])
@@ -107,7 +114,7 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
         cost = mission.cost(action)
         obs = None
         if action.sensor is not None:
-            obs = observe_world(world, mission.sensors[action.sensor], pose, rmap, rngs["sensors"])
+            obs = read(world, mission.sensors[action.sensor], pose, rmap, rngs["sensors"])
             assimilate(belief, rmap, obs)
         observations.append(obs)
         budget -= cost
