@@ -49,6 +49,7 @@ class Segmentation:
     vote_neighbours: float
     texture_correlation: float
     min_rock_pixels: int
+    outline_smoothing: float
 
 
 @dataclass(frozen=True)

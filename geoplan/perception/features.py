@@ -1,7 +1,8 @@
 """Features of each segmented rock and the UV reading, discretised by the perception file.
 
-- **circularity** ``4 pi A / P^2`` of the rock region (A its pixels, P scikit-image's
-  perimeter estimate): 1 for a disc, lower for angular outlines;
+- **circularity** ``4 pi A / P^2`` of the rock region's outline smoothed by a Gaussian of
+  ``segmentation.outline_smoothing`` pixels (A its pixels, P scikit-image's Crofton
+  perimeter): 1 for a disc, lower for angular outlines;
 - **size** the area in square sub-cells, ``A / pixels_per_subcell^2``;
 - **colour** the rock's mean luminance over bare ground's (both after the lighting is
   normalised);
@@ -41,6 +42,22 @@ class RockFeatures:
     touches_border: bool = False
 
 
+def _circularity(region: np.ndarray, sigma: float) -> float:
+    """``4 pi A / P^2`` of a region's outline smoothed with a Gaussian of ``sigma`` pixels
+    (the segmented border is ragged at the pixel scale, which would lengthen P)."""
+    from scipy import ndimage
+    from skimage.measure import perimeter_crofton
+
+    pad = int(np.ceil(3 * sigma)) + 1
+    m = np.pad(region.astype(float), pad)
+    if sigma > 0:
+        m = ndimage.gaussian_filter(m, sigma)
+    shape = m > 0.5
+    area = float(shape.sum())
+    perim = float(perimeter_crofton(shape))
+    return float(min(1.0, 4.0 * np.pi * area / perim ** 2)) if perim > 0 else 1.0
+
+
 def measure_rocks(result: SegmentationResult, config: PerceptionConfig, ground_luminance: float) -> list[RockFeatures]:
     """The features of every rock instance of ``result``, in label order."""
     from skimage.measure import regionprops
@@ -56,8 +73,7 @@ def measure_rocks(result: SegmentationResult, config: PerceptionConfig, ground_l
         np.bincount(inner.ravel(), minlength=result.n_rocks + 1), 1)
     for rp in regionprops(result.rocks, intensity_image=result.luminance):
         area = float(rp.area)
-        perim = float(rp.perimeter_crofton)
-        circ = float(min(1.0, 4.0 * np.pi * area / perim ** 2)) if perim > 0 else 1.0
+        circ = _circularity(rp.image, config.segmentation.outline_smoothing)
         size = area / (pps * pps)
         inside = inner_mean[rp.label] if inner_mean[rp.label] > 0 else float(rp.intensity_mean)
         colour = float(inside) / max(ground_luminance, 1e-9)

@@ -256,7 +256,7 @@ class RockSegmenter:
         ball = ndimage.generate_binary_structure(2, 1)
         band = ndimage.binary_dilation(mask, ball, iterations=r) & ~ndimage.binary_erosion(mask, ball, iterations=r)
         ch = chromaticity(rgb)
-        chroma = np.stack([ndimage.gaussian_filter(ch[:, :, k], 1.0) for k in (0, 1)], axis=-1)
+        chroma = np.stack([ndimage.gaussian_filter(ch[:, :, k], 1.5) for k in (0, 1)], axis=-1)
         core = mask & ~band
         comp, n = ndimage.label(mask)
         ref = np.zeros((n + 1, 2))
@@ -272,7 +272,7 @@ class RockSegmenter:
         d_ground = np.linalg.norm(chroma - self.ground.chroma[None, None, :], axis=-1)
         out = mask.copy()
         out[band] = d_rock[band] < d_ground[band]
-        out = ndimage.binary_opening(out, ball)
+        out = ndimage.binary_closing(ndimage.binary_opening(out, ball, iterations=2), ball, iterations=2)
         return ndimage.binary_fill_holes(out)
 
     def segment(self, image: object) -> SegmentationResult:
