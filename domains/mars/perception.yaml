@@ -15,11 +15,11 @@ segmentation:
   compactness: 12           # SLIC compactness (colour against space)
   histogram_bins: 16
   ground_below: 4.0         # a superpixel whose largest z-distance to bare ground is below this is ground
-  rock_above: 8.0           # a colour distance above this is rock (rock hues differ from ground)
+  rock_above: 9.0           # a colour distance above this is rock (rock hues differ from ground)
   shadow_darker: 0.78       # normalised intensity below this fraction of the ground's, with ground hue: shadow
   vote_neighbours: 0.5      # an uncertain superpixel becomes rock when this share of its correlated neighbours is rock
   texture_correlation: 0.6  # neighbours whose intensity histograms correlate at least this much take part in the vote
-  min_rock_pixels: 60       # connected rock regions smaller than this are dropped
+  min_rock_pixels: 110      # connected rock regions smaller than this are dropped
   outline_smoothing: 1.2    # Gaussian sigma (pixels) smoothing an outline before its circularity is measured
 
 features:

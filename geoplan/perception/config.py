@@ -283,8 +283,11 @@ def load_perception(path: str | Path, model: KnowledgeModel) -> PerceptionConfig
             d.error(node.line, node.column, f"camera.image.{name} is {side} pixels, but the footprint covers "
                     f"{sub:g} sub-cells of {pps:g} pixels = {sub * pps:g}",
                     "make the image size equal the footprint times pixels_per_subcell", key=name)
-    seg = Segmentation(**{k: (int(v) if k in ("histogram_bins", "min_rock_pixels") else float(v))
-                          for k, v in data["segmentation"].items()})
+    sd = data["segmentation"]
+    seg = Segmentation(float(sd["superpixel_size"]), float(sd["compactness"]), int(sd["histogram_bins"]),
+                       float(sd["ground_below"]), float(sd["rock_above"]), float(sd["shadow_darker"]),
+                       float(sd["vote_neighbours"]), float(sd["texture_correlation"]), int(sd["min_rock_pixels"]),
+                       float(sd["outline_smoothing"]))
     pl = plate if plate in model.instance_plates else None
     feats = {k: _cuts(root, ["features", k], data["features"][k], model, d, pl) for k in ("circularity", "size", "colour")}
     uv = _cuts(root, ["uv"], data["uv"], model, d, None) if "uv" in data else None

@@ -65,8 +65,12 @@ def read_image(path: str | Path) -> np.ndarray:
     p = Path(path)
     if not p.is_file():
         raise PerceptionError(f"{p}: no such image file")
+    import warnings
+
     try:
-        return np.asarray(imread(str(p)))
+        with warnings.catch_warnings():  # imageio announces deprecated plugins while it guesses the format
+            warnings.simplefilter("ignore", DeprecationWarning)
+            return np.asarray(imread(str(p)))
     except Exception as exc:  # the readers raise many types for a file that is not an image
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise PerceptionError(f"{p}: not an image file that can be read ({first})") from None

@@ -15,7 +15,9 @@
    ``shadow_darker`` of the ground's is shadow; the rest are uncertain.
 6. **Vote**: an uncertain superpixel looks at its neighbours whose intensity histograms
    correlate with its own at least ``texture_correlation``; it becomes rock when a share
-   ``vote_neighbours`` of them is rock, ground (or shadow, if dark) otherwise.
+   ``vote_neighbours`` of them is rock, ground (or shadow, if dark) otherwise; one without
+   such neighbours is rock when its chromaticity distance is past the midpoint of the two
+   thresholds.
 7. **Borders**: within a band around the rock superpixels each pixel is given to bare
    ground or to the nearest rock by its chromaticity (a superpixel straddling a border is
    split).
@@ -259,12 +261,11 @@ class RockSegmenter:
         chroma = np.stack([ndimage.gaussian_filter(ch[:, :, k], 1.5) for k in (0, 1)], axis=-1)
         core = mask & ~band
         comp, n = ndimage.label(mask)
-        ref = np.zeros((n + 1, 2))
-        for k in (0, 1):
-            src = core if core.any() else mask
-            num = np.bincount(comp[src], chroma[:, :, k][src], n + 1)
-            den = np.maximum(np.bincount(comp[src], minlength=n + 1), 1)
-            ref[:, k] = num / den
+        # each rock's chromaticity: of its core, or of all of it when it is too small to have one
+        in_core = np.bincount(comp[core], minlength=n + 1)
+        src = core | (mask & (in_core[comp] == 0))
+        den = np.maximum(np.bincount(comp[src], minlength=n + 1), 1)
+        ref = np.stack([np.bincount(comp[src], chroma[:, :, k][src], n + 1) / den for k in (0, 1)], axis=1)
         # the rock next to each band pixel: the nearest rock pixel's component
         _, (ri, ci) = ndimage.distance_transform_edt(~mask, return_indices=True)
         near = comp[ri, ci]
@@ -312,8 +313,8 @@ class RockSegmenter:
                     continue
                 corr = (hist[js] @ hist[i]) / (norm[js] * norm[i])
                 voters = js[corr >= seg.texture_correlation]
-                if not len(voters):
-                    voters = js
+                if not len(voters):  # no neighbour with a like texture: decided by colour below
+                    continue
                 share = float(np.mean(classes[voters] == ROCK))
                 if share >= seg.vote_neighbours:
                     classes[i] = ROCK
