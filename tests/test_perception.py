@@ -261,3 +261,26 @@ def test_cli_perceive_prints_rocks_and_writes_an_overlay(config: PerceptionConfi
     (tmp_path / "bad.png").write_text("not a png")
     assert main(["perceive", str(tmp_path / "bad.png"), "--domain", str(tmp_path)]) == 1
     assert "not an image file" in capsys.readouterr().err
+
+
+def test_a_detection_within_one_subcell_of_a_known_rock_is_that_rock(
+        config: PerceptionConfig, perception: Perception, small_dir: Path, model: KnowledgeModel) -> None:
+    mission = load_mission(small_dir / "mission.yaml")
+    world = generate_world(model, mission.rows, mission.cols, mission.subgrid, np.random.default_rng(4),
+                           mission.regions)
+    spec, pose = mission.sensors["camera"], Pose(3, 3, 0)
+    image = render_view(world, pose, config, np.random.default_rng(1)).image
+    first = camera_observation(perception, image, spec, pose, RoverMap(mission.rows, mission.cols, mission.subgrid))
+    assert len(first.instances) >= 2
+    # the map knows each rock one sub-cell to the east of where this image places it
+    rmap = RoverMap(mission.rows, mission.cols, mission.subgrid)
+    belief = Belief(model, mission.rows, mission.cols, capacity=64)
+    shifted = {(i.pos[0] + 1, i.pos[1]) for i in first.instances}
+    for x, y in shifted:
+        rmap.recognise(belief, "rock", (x, y), (y // mission.subgrid, x // mission.subgrid))
+    again = camera_observation(perception, image, spec, pose, rmap)
+    assert {i.pos for i in again.instances} == shifted
+    # far from every known rock, in ground searched before: not a new rock either
+    rmap2 = RoverMap(mission.rows, mission.cols, mission.subgrid)
+    rmap2.mark_searched(first.covered)
+    assert camera_observation(perception, image, spec, pose, rmap2).instances == []

@@ -135,6 +135,9 @@ def camera_observation(perception: Perception, image: object, spec: SensorSpec, 
 
     Every rock found is placed at the sub-cell of its centroid, or at the known rock within
     one sub-cell of it (a re-sighting); two detections of one rock in one image count once.
+    A new rock must lie in a sub-cell of the footprint not searched before (so that the
+    density evidence counts it with the sub-cells it was found in); other detections that
+    match no known rock are left out.
     """
     config = perception.config
     _, rocks = perception.perceive(image)
@@ -146,6 +149,7 @@ def camera_observation(perception: Perception, image: object, spec: SensorSpec, 
         return obs
     pts = pixel_to_subcell(np.array([r.centroid[0] for r in rocks]), np.array([r.centroid[1] for r in rocks]),
                            pose, config, rmap.subgrid)
+    fresh = {(int(sx), int(sy)) for sx, sy in cov.subcells if not rmap.searched[sy, sx]}
     seen: set[tuple[int, int]] = set()
     for rock, (x, y) in zip(rocks, pts):
         pos = _match_known(rmap, config.plate, float(x), float(y))
@@ -153,7 +157,12 @@ def camera_observation(perception: Perception, image: object, spec: SensorSpec, 
             pos = (int(np.floor(x)), int(np.floor(y)))
             if any((pos[0] + dx, pos[1] + dy) in seen for dx in (-1, 0, 1) for dy in (-1, 0, 1)):
                 continue
-        if pos in seen or not (0 <= pos[0] < rmap.cols * rmap.subgrid and 0 <= pos[1] < rmap.rows * rmap.subgrid):
+            # a new rock lies in a sub-cell this image searches for the first time: one outside
+            # the footprint (showing at the edge) or in ground searched before (seen before, its
+            # centroid then cut by the border) is not counted as new
+            if pos not in fresh:
+                continue
+        if pos in seen:
             continue
         seen.add(pos)
         cell = (pos[1] // rmap.subgrid, pos[0] // rmap.subgrid)
