@@ -193,7 +193,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.camera == "render":
         from geoplan.perception import Perception, load_perception, render_observer
 
-        pack = Path(mission.source).parent if mission.source else Path(args.path)
+        from geoplan.mission import resolve_mission_path
+        from geoplan.sources import resolve_source
+
+        pack = Path(mission.source or resolve_mission_path(resolve_source(args.path))).parent
         observe = render_observer(Perception(load_perception(args.perception or pack, mission.model)))
     result = run_mission(mission, args.planner, args.seed, _options(args.option), progress, explain, observe)
     if tty:

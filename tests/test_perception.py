@@ -284,3 +284,16 @@ def test_a_detection_within_one_subcell_of_a_known_rock_is_that_rock(
     rmap2 = RoverMap(mission.rows, mission.cols, mission.subgrid)
     rmap2.mark_searched(first.covered)
     assert camera_observation(perception, image, spec, pose, rmap2).instances == []
+
+
+def test_cli_simulate_with_the_rendering_camera(small_dir: Path, tmp_path: Path,
+                                                capsys: pytest.CaptureFixture) -> None:
+    import json
+
+    from geoplan.cli import main
+
+    assert main(["simulate", str(small_dir / "mission.yaml"), "--planner", "fixed", "--budget", "2", "--seed", "1",
+                 "--camera", "render", "-q", "-o", str(tmp_path / "out")]) == 0
+    log = json.loads((tmp_path / "out" / "mission.json").read_text())
+    assert log["final"]["budget_spent"] == 2 and log["final"]["instances_seen"] > 0
+    assert "information gain" in capsys.readouterr().out
