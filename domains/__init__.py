@@ -1,7 +1,8 @@
 """The built-in domain packs of geoplan, one folder each (installed as ``geoplan.domains``).
 
 A domain pack is a folder with ``knowledge.yaml`` (the domain knowledge), a ``README.md``
-saying where its numbers come from, and later ``mission.yaml``.
+saying where its numbers come from, a ``mission.yaml`` (the simulated mission) and optionally
+a ``perception.yaml`` (camera images to readings, :mod:`geoplan.perception`).
 """
 
 from __future__ import annotations
