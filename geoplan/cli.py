@@ -224,7 +224,8 @@ def cmd_perceive(args: argparse.Namespace) -> int:
 
     perception = _perception_module()
     model = load_source(args.domain)
-    config = perception.load_perception(args.domain, model)
+    where = Path(args.domain)
+    config = perception.load_perception(where.parent if where.is_file() else args.domain, model)
     ground = perception.read_image(args.ground) if args.ground else None
     pipeline = perception.Perception(config, ground)
     image = perception.read_image(args.image)
