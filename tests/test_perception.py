@@ -100,8 +100,11 @@ def test_a_bad_perception_file_names_line_column_and_key(small_dir: Path, model:
     bad.write_text(text.replace(old, new, 1), encoding="utf-8")
     with pytest.raises(KnowledgeError, match=expected) as info:
         load_perception(bad, model)
-    line = info.value.diagnostics[0].line
-    assert line > 0 and new.split(":")[0].strip() in bad.read_text().splitlines()[line - 1] + new
+    import re
+
+    d = next(d for d in info.value.diagnostics if re.search(expected, str(d)))
+    assert d.line > 0 and d.column > 0 and str(bad) == d.path
+    assert new.strip() in bad.read_text().splitlines()[d.line - 1]  # the line of the mistake
 
 
 # -- renderer and pipeline determinism ---------------------------------------------------
