@@ -159,8 +159,11 @@ class Belief:
         return {"ev": self.ev, "zc": self.zc, "marg": self.marg, "ent": self.ent, "copy_type": self.copy_type[:n],
                 "copy_cell": self.copy_cell[:n], "lam": self.lam[:n], "msg": self.msg[:n], "gst": self.gst[:n],
                 "registry": np.array(json.dumps(registry)),
-                "conv_marg": getattr(self, "_conv_marg", None) if getattr(self, "_conv_marg", None) is not None
-                else np.zeros((0, self.marg.shape[1]))}
+                "conv_marg": self._conv_snapshot()}
+
+    def _conv_snapshot(self) -> np.ndarray:
+        snap = getattr(self, "_conv_marg", None)
+        return np.zeros((0, self.marg.shape[1])) if snap is None else np.asarray(snap)
 
     @classmethod
     def from_arrays(cls, model: KnowledgeModel, arrays: Mapping[str, np.ndarray]) -> "Belief":
