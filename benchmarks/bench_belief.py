@@ -10,8 +10,10 @@ Everything is measured in one run on the same networks, and compared as ratios:
    - pyAgrum LoopyBeliefPropagation at R = 6 (optional: pip install pyagrum);
    - geoplan loopy BP (compact engine) at R = 5, 6 and 40; geoplan online (one pass) likewise.
 2. 40 x 40 loopy BP on the Mars pack with 4 observed rocks per cell and a UV reading per cell.
-3. Online rock-reading updates per second (one rock's three feature readings per update),
-   in a compiled batch, on the 40 x 40 Mars belief.
+3. Rock readings per second through the public batch API (``update_handles``) on the 40 x 40
+   Mars belief.
+4. The public API: ``new_belief`` on 40 x 40 (both engines) and ``converge()`` after each
+   camera view of a seeded Random-planner mission on the 40 x 40 Mars mission, wall and cpu.
 
 The last line is the headline figure.
 """
@@ -35,7 +37,6 @@ warnings.filterwarnings("ignore")
 
 import knowledge  # noqa: E402
 from knowledge.inference import Belief  # noqa: E402
-from knowledge.inference import kernels as K  # noqa: E402
 
 
 def best_of(fn, repeat: int = 5) -> float:
@@ -139,29 +140,79 @@ def mars_world(model, rows: int, rocks: int, seed: int) -> Belief:
     return belief
 
 
-def online_rate(belief: Belief, n: int, seed: int) -> float:
-    """Rock-reading updates per second in a compiled batch (three features per update)."""
-    p = belief.plan
+def online_rate(belief: Belief, n: int, seed: int) -> tuple[float, float]:
+    """Rock readings per second through the public batch API (``instance_handles`` taken once,
+    outside the timing; ``update_handles`` timed), three features per rock.  Returns (wall, cpu)
+    rates in readings per second."""
     rng = np.random.default_rng(seed)
-    rock_copies = np.array([cs[0] for lst in belief._instances.values() for cs in lst], dtype=np.int64)
-    pick = rock_copies[rng.integers(0, len(rock_copies), n)]
-    chans = np.array([p.channel_of(v) for v in ("Z_circularity", "Z_size", "Z_colour")], dtype=np.int64)
-    values = rng.integers(0, 3, size=(n, 3))
-
-    liks = np.zeros((n, 3, p.kmax))
-    liks[np.arange(n)[:, None], np.arange(3)[None, :], values] = 1.0
-
-    def args(b: Belief, m: int) -> tuple:
-        return (pick[:m], chans, liks[:m], *b._kernel_args())
-
-    K.update_batch(*args(belief.copy(), 10))  # compile
+    members = [(cell, i) for (plate, cell), lst in sorted(belief._instances.items()) if plate == "rock"
+               for i in range(len(lst))]
+    handles = belief.instance_handles("rock", [members[k] for k in rng.integers(0, len(members), n)])
+    values = rng.integers(0, 3, size=(3, n))
+    feats = ("Z_circularity", "Z_size", "Z_colour")
+    warm = belief.copy()
+    warm.update_handles("Z_colour", handles[:10], values[2, :10])  # compile
     work = belief.copy()
-    t = time.perf_counter()
-    done, _ = K.update_batch(*args(work, n))
-    dt = time.perf_counter() - t
-    assert done == n
+    t, c = time.perf_counter(), time.process_time()
+    for f, v in zip(feats, values):
+        work.update_handles(f, handles, v)
+    dt, dc = time.perf_counter() - t, time.process_time() - c
     assert np.all(np.isfinite(work.marg))
-    return n / dt
+    return 3 * n / dt, 3 * n / dc
+
+
+def construction(model, engine: str, rep: int) -> tuple[float, float]:
+    """Best wall and cpu time of ``new_belief(model, 40, 40)`` (the plan compiled once before)."""
+    from knowledge.inference import new_belief
+
+    new_belief(model, 40, 40, engine=engine)
+    walls, cpus = [], []
+    for _ in range(rep * 4):
+        t, c = time.perf_counter(), time.process_time()
+        new_belief(model, 40, 40, engine=engine)
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    return min(walls), min(cpus)
+
+
+def view_convergence(engine: str, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Wall and cpu seconds of folding each camera view of a Random planner's mission in and
+    converging (``assimilate`` then ``converge()``) on the 40 x 40 Mars mission (domains/mars),
+    through the public mission API."""
+    from geoplan.mission import load_mission
+    from geoplan.planners import MissionState, make_planner
+    from geoplan.rover import apply_motion
+    from geoplan.sensors import RoverMap, assimilate, observe_world
+    from geoplan.simulate import mission_rngs, start_pose
+    from geoplan.world import generate_world
+    from knowledge.inference import new_belief
+
+    mission = load_mission(ROOT / "domains" / "mars")
+    rngs = mission_rngs(seed)
+    world = generate_world(mission.model, mission.rows, mission.cols, mission.subgrid, rngs["world"], mission.regions)
+    pose = start_pose(mission, rngs["start"])
+    belief = new_belief(mission.model, mission.rows, mission.cols, engine=engine)
+    rmap = RoverMap(mission.rows, mission.cols, mission.subgrid)
+    agent = make_planner("random", mission, rngs["planner"])
+    budget = 10_000.0
+    walls, cpus = [], []
+    views = 0
+    while views < steps:
+        state = MissionState(mission, pose, budget, belief, rmap, views)
+        action = agent.plan(state)
+        pose = apply_motion(pose, action.motion)
+        budget -= mission.cost(action)
+        if action.sensor != "camera":
+            continue
+        obs = observe_world(world, mission.sensors["camera"], pose, rmap, rngs["sensors"])
+        t, c = time.perf_counter(), time.process_time()
+        assimilate(belief, rmap, obs)  # the general engine converges inside; the tree engine in converge()
+        belief.converge()
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+        views += 1
+    return np.array(walls[1:]), np.array(cpus[1:]), sum(belief.n_instances("rock", (r, q))
+                                                         for r in range(40) for q in range(40))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -219,11 +270,31 @@ def main(argv: list[str] | None = None) -> None:
     print(f"geoplan loopy BP          40x40 : {t_mars * 1e3:10.3f} ms   ({res.iterations} sweeps, converged "
           f"{res.converged}; {world.n_copies} unit copies)")
     n = 200_000 if args.quick else 1_000_000
-    rate = online_rate(world, n, seed=7)
-    print(f"online rock-reading updates     : {rate:,.0f} per second (3 features per update, compiled batch of "
-          f"{n:,}; target >= 1,000,000)")
+    rate, rate_cpu = online_rate(world, n // 3, seed=7)
+    print(f"public batch API (update_handles): {rate:,.0f} rock readings/s wall, {rate_cpu:,.0f} per cpu second "
+          f"({n // 3:,} rocks x 3 features; target >= 1,000,000)")
+    from knowledge.inference import ClusterBelief
+
+    cw = ClusterBelief(mars, 40, 40, capacity=world.n_copies + 16)
+    for (plate, cell), lst in sorted(world._instances.items()):
+        cw.add_instances(plate, cell, len(lst))
+    t_cl = best_of(lambda: cw.copy().refine(tol=1e-6), 1)
+    print(f"general engine refine     40x40 : {t_cl * 1e3:10.3f} ms   (same instances, no readings: the "
+          "prior's fixed point re-checked)")
+
+    print("\n== public API: construction and convergence after one camera view (40x40 Mars mission) ==")
+    for engine in ("tree", "cluster"):
+        w, c = construction(mars, engine, rep)
+        print(f"new_belief(mars, 40, 40, engine={engine!r:9}): wall {w * 1e3:7.3f} ms, cpu {c * 1e3:7.3f} ms "
+              "(target <= 5 ms)")
+    for engine in ("tree", "cluster"):
+        walls, cpus, n_rocks = view_convergence(engine, 40 if not args.quick else 15, seed=1)
+        print(f"view folded in + converged, {engine:7}: median wall {np.median(walls) * 1e3:6.2f} ms, "
+              f"p90 {np.percentile(walls, 90) * 1e3:6.2f} ms, max {walls.max() * 1e3:6.2f} ms; median cpu "
+              f"{np.median(cpus) * 1e3:6.2f} ms ({len(walls)} views, {n_rocks} rocks at the end; target <= 3 ms)")
+    print(f"load average at the end: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     head = [f"40x40 loopy BP {t_loopy40 * 1e3:.1f} ms (Mars {t_mars * 1e3:.1f} ms)",
-            f"{rate / 1e6:.2f} M rock updates/s"]
+            f"{rate / 1e6:.2f} M rock readings/s (public batch API)"]
     if ratio_agrum is not None:
         head.insert(0, f"{ratio_agrum:,.0f}x pyAgrum loopy BP at 6x6")
     if "exact5" in rows:

@@ -214,7 +214,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
         pack = Path(mission.source or resolve_mission_path(resolve_source(args.path))).parent
         observe = render_observer(Perception(load_perception(args.perception or pack, mission.model)))
-    result = run_mission(mission, args.planner, args.seed, _options(args.option), progress, explain, observe)
+    result = run_mission(mission, args.planner, args.seed, _options(args.option), progress, explain, observe,
+                         engine=args.engine)
     if tty:
         print(file=sys.stderr)
     files = write_mission_outputs(result, mission, args.output, animate=args.animate)
@@ -436,6 +437,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--explain", action="store_true",
                     help="print each decision's root children (visits, mean reward, UCB) on stderr (mcts)")
     sp.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    sp.add_argument("--engine", choices=["auto", "tree", "cluster"], default="auto",
+                    help="belief engine: the tree engine where the knowledge fits it (auto), or the general one")
     sp.add_argument("--camera", choices=["ideal", "render"], default="ideal",
                     help="ideal: readings drawn from the sensor models (default); render: the camera renders "
                          "images and perception reads them (needs geoplan[perception])")

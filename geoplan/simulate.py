@@ -89,7 +89,7 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
                 progress: Callable[[dict[str, Any]], None] | None = None,
                 explain: Callable[[int, dict[str, Any]], None] | None = None,
                 observe: Callable[[World, SensorSpec, Pose, RoverMap, np.random.Generator], Observation] | None = None,
-                ) -> MissionResult:
+                engine: str = "auto") -> MissionResult:
     """Play one mission with the planner ``planner``; the same seed gives the same log.
 
     ``observe`` replaces :func:`~geoplan.sensors.observe_world` as the source of readings
@@ -99,7 +99,7 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
     rngs = mission_rngs(seed)
     world = generate_world(mission.model, mission.rows, mission.cols, mission.subgrid, rngs["world"], mission.regions)
     pose = start_pose(mission, rngs["start"])
-    belief = new_belief(mission.model, mission.rows, mission.cols, capacity=1024)
+    belief = new_belief(mission.model, mission.rows, mission.cols, engine=engine, capacity=1024)
     rmap = RoverMap(mission.rows, mission.cols, mission.subgrid)
     agent = make_planner(planner, mission, rngs["planner"], **(options or {}))
     targets = belief.targets

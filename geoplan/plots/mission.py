@@ -339,7 +339,8 @@ def _save(fig: "Figure", path: str | Path, dpi: int = _DPI) -> None:
 
 
 def _target(result: "MissionResult", mission: "Mission") -> str:
-    return str(result.log.get("target") or mission.model.targets[0])
+    target = result.log.get("target") or mission.model.targets[0]
+    return str(target[0] if isinstance(target, list) else target)  # several targets: the maps show the first
 
 
 # --------------------------------------------------------------------------------------
