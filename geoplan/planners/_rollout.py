@@ -14,8 +14,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from knowledge._jit import njit
 from knowledge.inference import kernels as K
 from knowledge.language import CELL
 
@@ -144,13 +144,25 @@ def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> Rol
                          (head, nxt, pos, cop), len(known), cell_unit, scratch)
 
 
-@njit(cache=True)
 def rollout(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, actions, sensors, density, inst,
-            n_inst, cell_unit, scratch, horizon=-1):
+            n_inst, cell_unit, scratch, horizon=-1) -> tuple[float, int, int]:
     """Play ``seq`` then random actions until no affordable action remains (or ``horizon``
     random actions, when it is not negative); undo everything.
 
-    Returns (information gain in bits, number of actions played, copies created)."""
+    Returns (information gain in bits, number of actions played, copies created).  The
+    scalars are normalised here (``seq`` to int64, the pose, counts and horizon to int, the
+    budget to float) so that the compiled rollout has one signature whatever the caller
+    passes (each further signature is a compilation of its own).
+    """
+    return _play(np.ascontiguousarray(seq, dtype=np.int64), int(x), int(y), int(h), float(budget), rng, S, P, W,
+                 int(n_copies), searched, geometry, actions, sensors, density, inst, int(n_inst), cell_unit,
+                 scratch, int(horizon))
+
+
+@njit(cache=True)
+def _play(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, actions, sensors, density, inst,
+          n_inst, cell_unit, scratch, horizon):
+    """The compiled :func:`rollout` (all arguments given, with fixed types)."""
     copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
     prior = P[0]
     rows, cols, sub, obstacles = geometry
@@ -177,6 +189,8 @@ def rollout(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, ac
     dirty = np.zeros(n_cells, dtype=np.bool_)
     none = np.zeros(0, dtype=np.int64)
     none_l = np.zeros((0, lam.shape[2]))
+    root_node = np.zeros(1, dtype=np.int64)  # a bare reading reads the unit's root
+    pend = np.empty(nxt.shape[0], dtype=np.int64)  # copies a view reads, in order
     liks = W[8]
     out = np.zeros(chans.shape[1], dtype=np.int64)
     newc = np.zeros(n_cells, dtype=np.int64)   # by touched-cell slot: new sub-cells in view
@@ -235,9 +249,16 @@ def rollout(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, ac
             continue
         budget -= cost[s]
         cell = y * cols + x
+        # the copies this action reads, gathered into ``pend`` and read in one loop below
+        # (one inlined call site of the read: each costs compile time)
+        n_pend = 0
+        n_tc = 0
+        cx = cy = ux = uy = vx = vy = a0 = a1 = hw = 0.0
+        eps = 1e-9
         if kind[s] == LOCAL:
             t = utype[s]
             if lkind[s] == BARE:
+                # a bare reading of a new copy's root: drawn, then folded in on the node
                 c = n_copies
                 n_copies += 1
                 copy_type[c] = t
@@ -245,177 +266,170 @@ def rollout(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, ac
                 lam[c] = 1.0
                 msg[c] = 1.0
                 gst[c] = 1.0
-                m_ch = 0
-            else:
-                c = cell_unit[t, cell]
-                if c < 0:
-                    c = n_copies
-                    n_copies += 1
-                    copy_type[c] = t
-                    copy_cell[c] = cell
-                    lam[c] = 1.0
-                    msg[c] = 1.0
-                    gst[c] = 1.0
-                    cell_unit[t, cell] = c
-                    units[n_u, 0] = t
-                    units[n_u, 1] = cell
-                    n_u += 1
-                m_ch = nch[s]
-            if c < touched.shape[0] and not touched[c]:
-                touched[c] = True
-                t_ids[n_t] = c
-                t_lam[n_t] = lam[c]
-                t_msg[n_t] = msg[c]
-                t_gst[n_t] = gst[c]
-                n_t += 1
-            cs = chans[s, :m_ch]
-            root = K.sample_copy(c, cs, out, rng, S, P, W)
-            if lkind[s] == BARE:
+                root = K.sample_copy(c, none, out, rng, S, P, W)
                 for v in range(liks.shape[1]):
                     liks[0, v] = 0.0
                 liks[0, root] = 1.0
-                nodes = np.zeros(1, dtype=np.int64)
                 _save(c, copy_type, copy_cell, P[3], P[10], dirty, ev, zc, marg, ev0, zc0, marg0)
-                K.update_copy(c, none, none_l, nodes, liks[:1], S, P, W, False)
-            else:
-                for q in range(m_ch):
-                    for v in range(liks.shape[1]):
-                        liks[q, v] = 0.0
-                    liks[q, out[q]] = 1.0
-                _save(c, copy_type, copy_cell, P[3], P[10], dirty, ev, zc, marg, ev0, zc0, marg0)
-                K.update_copy(c, cs, liks[:m_ch], none, none_l, S, P, W, False)
-            continue
-        # -- a footprint: which sub-cells, which of them new ----------------------------
-        along, across, off = fp[s, 0], fp[s, 1], fp[s, 2]
-        cx = (x + 0.5) * sub
-        cy = (y + 0.5) * sub
-        ux = float(_STEPS[h, 0])
-        uy = float(_STEPS[h, 1])
-        nrm = math.sqrt(ux * ux + uy * uy)
-        ux /= nrm
-        uy /= nrm
-        vx, vy = -uy, ux
-        a0, a1, hw = off, off + along, across / 2.0
-        xs = (cx + a0 * ux - hw * vx, cx + a1 * ux - hw * vx, cx + a1 * ux + hw * vx, cx + a0 * ux + hw * vx)
-        ys = (cy + a0 * uy - hw * vy, cy + a1 * uy - hw * vy, cy + a1 * uy + hw * vy, cy + a0 * uy + hw * vy)
-        lo_x = max(int(math.floor(min(xs))), 0)
-        hi_x = min(int(math.ceil(max(xs))), cols * sub)
-        lo_y = max(int(math.floor(min(ys))), 0)
-        hi_y = min(int(math.ceil(max(ys))), rows * sub)
-        eps = 1e-9
-        t = utype[s]
-        # one pass over the footprint, cell by cell: the cells it touches, and the sub-cells
-        # not searched before (marked searched now), gathered by cell
-        n_tc = 0
-        for sy in range(lo_y, hi_y):
-            ry = sy // sub
-            dy = sy + 0.5 - cy
-            ady = dy * uy
-            bdy = dy * vy
-            for cc in range(lo_x // sub, (hi_x - 1) // sub + 1):
-                ci = ry * cols + cc
-                for sx in range(max(lo_x, cc * sub), min(hi_x, (cc + 1) * sub)):
-                    dx = sx + 0.5 - cx
-                    aa = dx * ux + ady
-                    bb = dx * vx + bdy
-                    if aa >= a0 - eps and aa <= a1 + eps and abs(bb) <= hw + eps:
-                        q = slot[ci]
-                        if q < 0:
-                            q = n_tc
-                            slot[ci] = q
-                            tc[q] = ci
-                            newc[q] = 0
-                            n_tc += 1
-                        if not searched[sy, sx]:
-                            searched[sy, sx] = True
-                            flips[n_f] = sy * (cols * sub) + sx
-                            n_f += 1
-                            bucket[q, newc[q], 0] = sx
-                            bucket[q, newc[q], 1] = sy
-                            newc[q] += 1
-        touched_cells = tc[:n_tc]
-        # instances already known in view are read first
-        nview = 0
-        if t >= 0:
-            for q in range(n_tc):
-                ci = touched_cells[q]
-                e = head[ci]
-                while e >= 0:
-                    dx = ipos[e, 0] + 0.5 - cx
-                    dy = ipos[e, 1] + 0.5 - cy
-                    aa = dx * ux + dy * uy
-                    bb = dx * vx + dy * vy
-                    if aa >= a0 - eps and aa <= a1 + eps and abs(bb) <= hw + eps:
-                        c = icopy[e]
-                        if c < touched.shape[0] and not touched[c]:
-                            touched[c] = True
-                            t_ids[n_t] = c
-                            t_lam[n_t] = lam[c]
-                            t_msg[n_t] = msg[c]
-                            t_gst[n_t] = gst[c]
-                            n_t += 1
-                        _save(c, copy_type, copy_cell, P[3], P[10], dirty, ev, zc, marg, ev0, zc0, marg0)
-                        K.sample_update_copy(c, chans[s, :nch[s]], out, rng, S, P, W)
-                        nview += 1
-                    e = nxt[e]
-        # how many new instances each cell's new sub-cells hold
-        for q in range(n_tc):
-            ci = touched_cells[q]
-            n = newc[q]
-            if n > 0 and t >= 0:
-                if const:
-                    pr = dens[0]
-                else:
-                    u = rng.random()
-                    acc = 0.0
-                    l = Kc - 1
-                    for ll in range(Kc):
-                        acc += marg[ci, ll]
-                        if u < acc:
-                            l = ll
-                            break
-                    pr = dens[l]
-                kc[q] = rng.binomial(n, pr) if pr > 0.0 else 0
-            else:
-                kc[q] = 0
-        # the new instances: k distinct sub-cells of each cell's n new ones (Floyd's sampling)
-        for q in range(n_tc):
-            ci = touched_cells[q]
-            slot[ci] = -1
-            n = newc[q]
-            kk = min(kc[q], n)
-            for jj in range(n - kk, n):
-                pick = int(rng.random() * (jj + 1))
-                dup = False
-                for e2 in range(n_chosen):
-                    if chosen[e2] == pick:
-                        dup = True
-                        break
-                chosen[n_chosen] = jj if dup else pick
-                n_chosen += 1
-            for e2 in range(n_chosen):
-                sx = bucket[q, chosen[e2], 0]
-                sy = bucket[q, chosen[e2], 1]
+                K.update_copy(c, none, none_l, root_node, liks[:1], S, P, W, False)
+                continue
+            # the cell unit's channels, read like an instance in view
+            c = cell_unit[t, cell]
+            if c < 0:
                 c = n_copies
                 n_copies += 1
                 copy_type[c] = t
-                copy_cell[c] = ci
+                copy_cell[c] = cell
                 lam[c] = 1.0
                 msg[c] = 1.0
                 gst[c] = 1.0
-                e = n_inst
-                n_inst += 1
-                ipos[e, 0] = sx
-                ipos[e, 1] = sy
-                icopy[e] = c
-                heads[n_h, 0] = ci
-                heads[n_h, 1] = head[ci]
-                n_h += 1
-                nxt[e] = head[ci]
-                head[ci] = e
+                cell_unit[t, cell] = c
+                units[n_u, 0] = t
+                units[n_u, 1] = cell
+                n_u += 1
+            pend[0] = c
+            n_pend = 1
+        else:
+            # -- a footprint: which sub-cells, which of them new ----------------------------
+            along, across, off = fp[s, 0], fp[s, 1], fp[s, 2]
+            cx = (x + 0.5) * sub
+            cy = (y + 0.5) * sub
+            ux = float(_STEPS[h, 0])
+            uy = float(_STEPS[h, 1])
+            nrm = math.sqrt(ux * ux + uy * uy)
+            ux /= nrm
+            uy /= nrm
+            vx, vy = -uy, ux
+            a0, a1, hw = off, off + along, across / 2.0
+            xs = (cx + a0 * ux - hw * vx, cx + a1 * ux - hw * vx, cx + a1 * ux + hw * vx, cx + a0 * ux + hw * vx)
+            ys = (cy + a0 * uy - hw * vy, cy + a1 * uy - hw * vy, cy + a1 * uy + hw * vy, cy + a0 * uy + hw * vy)
+            lo_x = max(int(math.floor(min(xs))), 0)
+            hi_x = min(int(math.ceil(max(xs))), cols * sub)
+            lo_y = max(int(math.floor(min(ys))), 0)
+            hi_y = min(int(math.ceil(max(ys))), rows * sub)
+            t = utype[s]
+            # one pass over the footprint, cell by cell: the cells it touches, and the sub-cells
+            # not searched before (marked searched now), gathered by cell
+            for sy in range(lo_y, hi_y):
+                ry = sy // sub
+                dy = sy + 0.5 - cy
+                ady = dy * uy
+                bdy = dy * vy
+                for cc in range(lo_x // sub, (hi_x - 1) // sub + 1):
+                    ci = ry * cols + cc
+                    for sx in range(max(lo_x, cc * sub), min(hi_x, (cc + 1) * sub)):
+                        dx = sx + 0.5 - cx
+                        aa = dx * ux + ady
+                        bb = dx * vx + bdy
+                        if aa >= a0 - eps and aa <= a1 + eps and abs(bb) <= hw + eps:
+                            q = slot[ci]
+                            if q < 0:
+                                q = n_tc
+                                slot[ci] = q
+                                tc[q] = ci
+                                newc[q] = 0
+                                n_tc += 1
+                            if not searched[sy, sx]:
+                                searched[sy, sx] = True
+                                flips[n_f] = sy * (cols * sub) + sx
+                                n_f += 1
+                                bucket[q, newc[q], 0] = sx
+                                bucket[q, newc[q], 1] = sy
+                                newc[q] += 1
+        touched_cells = tc[:n_tc]
+        # Phase -1 reads the cell unit of a local reading, or the instances already known in
+        # a footprint's view; phase q >= 0 places the new instances of touched cell q and
+        # reads them.  The random draws keep the order of reading them one by one.
+        phase = -1
+        while phase < n_tc:
+            if phase < 0:
+                if kind[s] != LOCAL and t >= 0:
+                    for q in range(n_tc):
+                        ci = touched_cells[q]
+                        e = head[ci]
+                        while e >= 0:
+                            dx = ipos[e, 0] + 0.5 - cx
+                            dy = ipos[e, 1] + 0.5 - cy
+                            aa = dx * ux + dy * uy
+                            bb = dx * vx + dy * vy
+                            if aa >= a0 - eps and aa <= a1 + eps and abs(bb) <= hw + eps:
+                                pend[n_pend] = icopy[e]
+                                n_pend += 1
+                            e = nxt[e]
+            else:
+                # the new instances: k distinct sub-cells of the cell's n new ones (Floyd's
+                # sampling)
+                q = phase
+                n_pend = 0
+                ci = touched_cells[q]
+                slot[ci] = -1
+                n = newc[q]
+                kk = min(kc[q], n)
+                for jj in range(n - kk, n):
+                    pick = int(rng.random() * (jj + 1))
+                    dup = False
+                    for e2 in range(n_chosen):
+                        if chosen[e2] == pick:
+                            dup = True
+                            break
+                    chosen[n_chosen] = jj if dup else pick
+                    n_chosen += 1
+                for e2 in range(n_chosen):
+                    sx = bucket[q, chosen[e2], 0]
+                    sy = bucket[q, chosen[e2], 1]
+                    c = n_copies
+                    n_copies += 1
+                    copy_type[c] = t
+                    copy_cell[c] = ci
+                    lam[c] = 1.0
+                    msg[c] = 1.0
+                    gst[c] = 1.0
+                    e = n_inst
+                    n_inst += 1
+                    ipos[e, 0] = sx
+                    ipos[e, 1] = sy
+                    icopy[e] = c
+                    heads[n_h, 0] = ci
+                    heads[n_h, 1] = head[ci]
+                    n_h += 1
+                    nxt[e] = head[ci]
+                    head[ci] = e
+                    pend[n_pend] = c
+                    n_pend += 1
+                n_chosen = 0
+            for r in range(n_pend):
+                c = pend[r]
+                if c < touched.shape[0] and not touched[c]:  # only copies older than the rollout
+                    touched[c] = True
+                    t_ids[n_t] = c
+                    _copy_row(lam, t_lam, c, n_t)
+                    _copy_row(msg, t_msg, c, n_t)
+                    _copy_row(gst, t_gst, c, n_t)
+                    n_t += 1
                 _save(c, copy_type, copy_cell, P[3], P[10], dirty, ev, zc, marg, ev0, zc0, marg0)
                 K.sample_update_copy(c, chans[s, :nch[s]], out, rng, S, P, W)
-            n_chosen = 0
+            if phase < 0:
+                # how many new instances each cell's new sub-cells hold
+                for q in range(n_tc):
+                    ci = touched_cells[q]
+                    n = newc[q]
+                    if n > 0 and t >= 0:
+                        if const:
+                            pr = dens[0]
+                        else:
+                            u = rng.random()
+                            acc = 0.0
+                            l = Kc - 1
+                            for ll in range(Kc):
+                                acc += marg[ci, ll]
+                                if u < acc:
+                                    l = ll
+                                    break
+                            pr = dens[l]
+                        kc[q] = rng.binomial(n, pr) if pr > 0.0 else 0
+                    else:
+                        kc[q] = 0
+            phase += 1
     # -- the gain, then undo ------------------------------------------------------------
     gain = 0.0
     for i in range(n_cells):
@@ -429,14 +443,14 @@ def rollout(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, ac
     created = n_copies - n0_copies
     for i in range(n_cells):
         if dirty[i]:
-            ev[i] = ev0[i]
-            zc[i] = zc0[i]
-            marg[i] = marg0[i]
+            _copy_row(ev0, ev, i, i)
+            _copy_row(zc0, zc, i, i)
+            _copy_row(marg0, marg, i, i)
     for q in range(n_t):
         c = t_ids[q]
-        lam[c] = t_lam[q]
-        msg[c] = t_msg[q]
-        gst[c] = t_gst[q]
+        _copy_row(t_lam, lam, q, c)
+        _copy_row(t_msg, msg, q, c)
+        _copy_row(t_gst, gst, q, c)
         touched[c] = False
     flat = searched.reshape(-1)  # a view: the map is C-contiguous
     for q in range(n_f):
@@ -463,3 +477,13 @@ def _save(c, copy_type, copy_cell, type_kernel, win_idx, dirty, ev, zc, marg, ev
                 ev0[i, l] = ev[i, l]
                 zc0[i, l] = zc[i, l]
                 marg0[i, l] = marg[i, l]
+
+
+@njit(cache=True, inline="always")
+def _copy_row(src, dst, i, j):
+    """``dst[j] = src[i]`` for C-contiguous arrays, written out (an array assignment compiles
+    numba's shape-error formatting, seconds of compile time)."""
+    a = src[i].reshape(-1)
+    b = dst[j].reshape(-1)
+    for k in range(a.shape[0]):
+        b[k] = a[k]

@@ -20,7 +20,7 @@ states, liks)``.  Shapes (see :class:`~knowledge.inference.plan.OnlinePlan` and
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from .._jit import njit
 
 __all__ = [
     "OK", "IMPOSSIBLE", "entropy_bits", "unit_likelihood", "adf_message", "update_copy",
