@@ -190,6 +190,7 @@ def _play(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, acti
     none = np.zeros(0, dtype=np.int64)
     none_l = np.zeros((0, lam.shape[2]))
     root_node = np.zeros(1, dtype=np.int64)  # a bare reading reads the unit's root
+    no_track = n_cells < 0  # False, typed as a plain bool
     pend = np.empty(nxt.shape[0], dtype=np.int64)  # copies a view reads, in order
     liks = W[8]
     out = np.zeros(chans.shape[1], dtype=np.int64)
@@ -271,7 +272,9 @@ def _play(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, acti
                     liks[0, v] = 0.0
                 liks[0, root] = 1.0
                 _save(c, copy_type, copy_cell, P[3], P[10], dirty, ev, zc, marg, ev0, zc0, marg0)
-                K.update_copy(c, none, none_l, root_node, liks[:1], S, P, W, False)
+                # the compiled update_one (with the signature Belief.update compiles) rather
+                # than an inlined update_copy: one less copy of the update to compile
+                K.update_one(c, none, none_l, root_node, liks[:1], S, P, W, no_track)
                 continue
             # the cell unit's channels, read like an instance in view
             c = cell_unit[t, cell]
