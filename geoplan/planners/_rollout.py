@@ -208,8 +208,10 @@ def _play(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, acti
     n_chosen = 0
     steps = 0
     k = 0
-    # The blocks below that save a copy and read it repeat themselves on purpose: written as
-    # one inlined helper they cost a fifth of the speed (measured with bench_mcts.py).
+    # Each kernel has one call site below (a local reading of a cell unit and the instances
+    # of a view are gathered and read in one loop): every inlined call site is compiled
+    # anew, and the compile time grows with them.  The save-and-read blocks stay written out
+    # rather than as a helper over the tuples (a fifth of the speed, bench_mcts.py).
     while True:
         # stop early rather than overrun the reserved room (a view adds at most one copy per
         # sub-cell it covers, a local reading one)
