@@ -139,3 +139,28 @@ def test_every_compiled_module_takes_njit_from_the_cache_module(path: str) -> No
     text = (ROOT / path).read_text()
     assert re.search(r"(?m)^from (knowledge\._jit|\.+_jit) import njit$", text), path
     assert not re.search(r"(?m)^\s*(from numba import .*\b(n?jit|vectorize|cfunc)\b|@numba\.)", text), path
+
+
+def test_the_rollout_and_the_update_compile_one_signature_each() -> None:
+    """Callers pass the pose, budget and horizon as Python or numpy ints and floats, or leave
+    the horizon out: each further signature would be a compilation of its own."""
+    import numpy as np
+
+    from geoplan.mission import load_mission
+    from geoplan.planners import _rollout
+    from geoplan.sensors import RoverMap
+    from knowledge.inference import Belief
+    from knowledge.inference import kernels as K
+
+    m = load_mission(ROOT / "domains" / "mars").with_budget(6)
+    belief = Belief(m.model, m.rows, m.cols, capacity=256)
+    rmap = RoverMap(m.rows, m.cols, m.subgrid)
+    arr = _rollout.prepare(m, belief, rmap, spare=2000)
+    rng = np.random.default_rng(0)
+    rest = (belief._S(), belief.plan.arrays, belief._W, belief.n_copies, rmap.searched, arr.geometry, arr.actions,
+            arr.sensors, arr.density, arr.inst, arr.n_inst, arr.cell_unit, arr.scratch)
+    _rollout.rollout([], 3, 4, 0, m.budget, rng, *rest)
+    _rollout.rollout(np.array([0]), np.int64(3), np.int32(4), 0, float(m.budget), rng, *rest, horizon=np.int64(2))
+    belief.update("U", (0, 0), "low")
+    assert len(_rollout._play.signatures) == 1
+    assert len(K.update_one.signatures) == 1
