@@ -12,6 +12,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 import yaml
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
@@ -70,3 +71,11 @@ def test_every_planner_runs_on_any_valid_model(tmp_path_factory, generated, foot
         assert json.dumps(a.log, sort_keys=True) == json.dumps(b.log, sort_keys=True), planner
         # the logged gain is that of the converged belief: rebuilding changes nothing
         assert np.isfinite(a.belief.entropy())
+
+
+@pytest.mark.slow
+@settings(SETTINGS, max_examples=200)
+@given(knowledge_models(), st.booleans(), st.sampled_from([(2, 2), (2, 3), (3, 3)]))
+def test_every_planner_runs_on_any_valid_model_many(tmp_path_factory, generated, footprint_cells, grid) -> None:
+    test_every_planner_runs_on_any_valid_model.hypothesis.inner_test(tmp_path_factory, generated, footprint_cells,
+                                                                     grid)

@@ -30,7 +30,7 @@ re-sent when the belief of a cell it touches changed by more than ``tol``.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from knowledge._jit import njit
 
 __all__ = ["OK", "IMPOSSIBLE", "recompute", "propagate", "cluster_entropy"]
 
