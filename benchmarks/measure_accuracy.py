@@ -1,27 +1,44 @@
 """Measure the belief engines against exact inference; print the tables of docs/engine-accuracy.md.
 
-Run:  python benchmarks/measure_accuracy.py [--seeds N] [--bnlearn-seeds N] [--max-size S]
+Run:  python benchmarks/measure_accuracy.py [--worlds N] [--sizes 2,3,4] [--models mars,plant,landcover]
+      python benchmarks/measure_accuracy.py --part kernel     # the older tables (see below)
 
-1. The Mars pack (with its kernels) tiled 2 x 2 .. S x S, random evidence (see
-   ``KERNEL_SCENARIO`` in tests/engine_strategies.py: 0-2 rocks per cell, each feature read
-   with probability 0.8 and again with 0.3, a UV reading in half of the cells, a quarter of
-   the readings soft; states drawn uniformly, in a random order over the grid).  Largest
-   absolute marginal error of L, B and R over every copy and seed, for the online engine
-   (assumed-density filtering, readings folded in one at a time) and for ``Belief.refine()``
-   (loopy BP, tol 1e-10), against pgmpy's variable elimination on the expanded network; and
-   the largest difference between ``refine()`` and the generic ``loopy_bp`` on that network.
-2. bnlearn networks: generic ``loopy_bp`` (default settings, as ``geoplan query --engine
-   loopy`` runs it) against variable elimination, for evidence on 0, 2, 4 and 6 nodes of a
-   configuration drawn from the network; largest absolute error over every state of every
-   unobserved node.
+1. (``--part worlds``, the default) Worlds drawn from the model: the Mars pack
+   (domains/mars) and the two benchmark models of benchmarks/models/ (``plant.yaml``: two
+   latent cell variables under the target, each with a radius-1 kernel, plant features
+   depending on both; ``landcover.yaml``: a 4-state target, one cell variable with a kernel
+   read by a camera, a precise probe of the target).  For every size and world seed,
+   ``world_scenario`` (tests/engine_strategies.py) samples the world with
+   ``geoplan.world.generate_world(regions=None)``, keeps 1-3 instances per cell, reads each
+   instance once with all its readings and takes the cell readings (landcover's probe in a
+   quarter of the cells), all drawn through the sensor CPTs; ``world_accuracy`` compares the
+   target marginals of the converged ``ClusterBelief`` (readings folded in instance by
+   instance, each update converged to 1e-6), of a refine from the prior (all evidence at
+   once, tol 1e-9) and of a refine from random messages (``rng=default_rng(seed)``), and on
+   Mars of the tree engine's ``Belief.refine()``, with pgmpy's variable elimination on
+   ``TiledNetwork.to_pgmpy()``.  Reported per model and size: mean and max of |error| over
+   every target state of every cell and world, and the mean over worlds of the per-world
+   max; worlds where the two refines end more than 1e-4 apart (two fixed points) are
+   counted and listed, their errors reported on their own.
+2. (``--part kernel``) The Mars pack with uniform random evidence (``KERNEL_SCENARIO``:
+   0-2 rocks per cell, soft and repeated readings): the tree engine's online pass and
+   ``refine()`` against variable elimination, per variable L, B, R (bounds of
+   tests/test_engine_kernels.py).
+4. (``--part bistable``) A constructed case with two fixed points: Mars 2x2, 2n rocks in
+   cell (0, 0), half read as typical of one location type and half of another; the fixed
+   point the engine keeps (readings folded in one rock at a time), the one refines from
+   random messages reach, and exact inference.
+3. (``--part bnlearn``) bnlearn networks: generic ``loopy_bp`` against variable
+   elimination (bounds of tests/test_engine_loopy_bnlearn.py).
 
-The tests (tests/test_engine_kernels.py, tests/test_engine_loopy_bnlearn.py) assert these
-bounds on a subset of the same seeds.
+CPU and wall time and the machine load (``os.getloadavg()``) are printed with each part.
+tests/test_engine_accuracy.py asserts bounds set from part 1 on other seeds.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 import warnings
@@ -90,18 +107,157 @@ def bnlearn_table(seeds: int) -> list[str]:
     return lines
 
 
+def _clock() -> tuple[float, float]:
+    return time.process_time(), time.perf_counter()
+
+
+def _timing(start: tuple[float, float]) -> str:
+    cpu, wall = _clock()
+    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    return f"CPU {cpu - start[0]:.1f} s, wall {wall - start[1]:.1f} s, load average (1/5/15 min) {load}"
+
+
+def world_table(models: list[str], sizes: list[int], worlds: int) -> list[str]:
+    """The drawn-world measurement (part 1): one row per model and size."""
+    import numpy as np
+
+    import knowledge
+    from engine_strategies import WORLD_MODELS, world_accuracy, world_scenario
+
+    lines = ["| model | grid | worlds | cells | engine | mean abs error | max abs error "
+             "| mean of per-world max | CPU (s) | wall (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    bistable: list[str] = []
+    for name in models:
+        path, subgrid, p_cell = WORLD_MODELS[name]
+        model = knowledge.load(ROOT / path)
+        tree = name == "mars"
+        for size in sizes:
+            start = _clock()
+            errs: dict[str, list[np.ndarray]] = {}
+            odd: list[tuple[int, float, dict]] = []
+            for k in range(worlds):
+                ws = world_scenario(model, size, np.random.default_rng([size, k]), subgrid, p_cell)
+                res = world_accuracy(model, ws, seed=k, tree=tree)
+                if res["gap"] > 1e-4:
+                    odd.append((k, res["gap"], res))
+                    continue
+                for eng in ("cluster", "prior", "random", "tree"):
+                    if eng in res:
+                        errs.setdefault(eng, []).append(res[eng])
+            cpu, wall = _clock()
+            n_ok = worlds - len(odd)
+            for eng, label in (("cluster", "ClusterBelief (mission belief, tol 1e-6)"),
+                               ("prior", "ClusterBelief refine from prior (tol 1e-9)"),
+                               ("tree", "Belief.refine() (tree engine)")):
+                if eng not in errs:
+                    continue
+                allv = np.concatenate(errs[eng])
+                per_max = np.array([e.max() for e in errs[eng]])
+                lines.append(f"| {name} | {size}x{size} | {n_ok} | {size * size} | {label} | {allv.mean():.5f} "
+                             f"| {allv.max():.4f} | {per_max.mean():.4f} | {cpu - start[0]:.1f} "
+                             f"| {wall - start[1]:.1f} |")
+            for k, gap, res in odd:
+                bistable.append(f"| {name} | {size}x{size} | {k} | {gap:.4f} | {res['prior'].max():.4f} "
+                                f"| {res['random'].max():.4f} | {res['cluster'].max():.4f} |")
+            print(f"  {name} {size}x{size}: {worlds} worlds, {len(odd)} with two fixed points; "
+                  f"{_timing(start)}", file=sys.stderr, flush=True)
+    lines.append("")
+    lines.append(f"Worlds where refine from the prior and from random messages end more than 1e-4 apart: "
+                 f"{len(bistable)}")
+    if bistable:
+        lines += ["", "| model | grid | world | gap | max error (prior) | max error (random) "
+                  "| max error (mission belief) |", "|---|---|---|---|---|---|---|"] + bistable
+    return lines
+
+
+#: Feature readings typical of each location type (the most likely reading of each feature).
+TYPICAL = {"desert": {"Z_colour": 0, "Z_size": 1, "Z_circularity": 1},
+           "riverbed": {"Z_colour": 2, "Z_size": 0, "Z_circularity": 2},
+           "crater": {"Z_colour": 1, "Z_size": 2, "Z_circularity": 0}}
+
+
+def bistable_table(restarts: int) -> list[str]:
+    """The constructed two-fixed-point case (part 4): Mars 2x2, 2n rocks in cell (0, 0), half
+    read as typical of one location type, half of another; the fixed point the engine holds
+    (readings folded in one rock at a time), refine from ``restarts`` random starts, exact."""
+    import numpy as np
+
+    import knowledge
+    from engine_strategies import Read, Scenario, exact_marginals, expand
+    from knowledge import node_name
+    from knowledge.inference import ClusterBelief
+
+    model = knowledge.load(ROOT / "domains" / "mars")
+    cells = [(r, c) for r in range(2) for c in range(2)]
+    lines = ["| rocks | types | exact P(L(0,0)) | engine (kept) | other fixed point | restarts reaching it "
+             "| max error kept | max error other |", "|---|---|---|---|---|---|---|---|"]
+    fmt = lambda v: "(" + ", ".join(f"{x:.3f}" for x in v) + ")"  # noqa: E731
+    for n in (2, 4, 6, 8, 12, 16):
+        for a, b in (("desert", "riverbed"), ("desert", "crater"), ("riverbed", "crater")):
+            mix = (TYPICAL[a], TYPICAL[b])
+            sc = Scenario(2, 2)
+            sc.instances[("rock", (0, 0))] = 2 * n
+            for k in range(2 * n):
+                sc.events += [Read(z, (0, 0), k, v) for z, v in mix[k % 2].items()]
+            ex = expand(model, sc)
+            exact = exact_marginals(ex.net, ex.evidence, [node_name("L", c) for c in cells])
+            held = ClusterBelief(model, 2, 2)
+            for k in range(2 * n):
+                i = held.add_instance("rock", (0, 0))
+                held.update_view((0, 0), mix[k % 2], instance=i)
+            held.refine(tol=1e-10, max_iter=5000)
+            err = lambda bel: max(float(np.abs(bel.marginal("L", c) - exact[node_name("L", c)]).max())  # noqa: E731
+                                  for c in cells)
+            other, hits = None, 0
+            for s in range(restarts):
+                alt = held.copy()
+                alt.refine(tol=1e-10, max_iter=5000, rng=np.random.default_rng(s))
+                if np.abs(alt.marg - held.marg).max() > 1e-4:
+                    other, hits = (alt if other is None else other), hits + 1
+            lines.append(f"| {2 * n} | {a}/{b} | {fmt(exact[node_name('L', (0, 0))])} "
+                         f"| {fmt(held.marginal('L', (0, 0)))} "
+                         f"| {fmt(other.marginal('L', (0, 0))) if other is not None else '-'} | {hits}/{restarts} "
+                         f"| {err(held):.3f} | {err(other) if other is not None else float('nan'):.3f} |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=12, help="evidence sets per Mars grid (a quarter on 5x5)")
+    ap.add_argument("--part", choices=["worlds", "bistable", "kernel", "bnlearn", "all"], default="worlds")
+    ap.add_argument("--worlds", type=int, default=20, help="worlds per model and size (part 1)")
+    ap.add_argument("--sizes", default="2,3,4", help="grid sides (part 1)")
+    ap.add_argument("--models", default="mars,plant,landcover", help="models (part 1)")
+    ap.add_argument("--restarts", type=int, default=5, help="random restarts per constructed case (part 4)")
+    ap.add_argument("--seeds", type=int, default=12, help="evidence sets per Mars grid, part 2 (a quarter on 5x5)")
     ap.add_argument("--bnlearn-seeds", type=int, default=5, help="evidence sets per bnlearn evidence size")
-    ap.add_argument("--max-size", type=int, default=5, help="largest Mars grid side")
+    ap.add_argument("--max-size", type=int, default=5, help="largest Mars grid side, part 2")
     ap.add_argument("--generic-max", type=int, default=4,
-                    help="largest Mars grid side on which the generic loopy_bp is compared too")
+                    help="largest Mars grid side on which the generic loopy_bp is compared too, part 2")
     args = ap.parse_args(argv)
-    print("Mars pack with kernels: largest absolute marginal error against variable elimination\n")
-    print("\n".join(mars_table(args.seeds, args.max_size, args.generic_max)))
-    print("\nbnlearn networks: generic loopy_bp against variable elimination\n")
-    print("\n".join(bnlearn_table(args.bnlearn_seeds)))
+    print(f"load average at start (1/5/15 min): {' '.join(f'{x:.2f}' for x in os.getloadavg())}, "
+          f"{os.cpu_count()} cores\n")
+    if args.part in ("worlds", "all"):
+        start = _clock()
+        print("Worlds drawn from the model: target marginals against variable elimination\n")
+        print("\n".join(world_table(args.models.split(","), [int(x) for x in args.sizes.split(",")], args.worlds)))
+        print(f"\n{_timing(start)}\n")
+    if args.part in ("bistable", "all"):
+        start = _clock()
+        print("Mixed rocks in one cell (Mars 2x2): the fixed point held and the others\n")
+        print("\n".join(bistable_table(args.restarts)))
+        print(f"\n{_timing(start)}\n")
+    if args.part in ("kernel", "all"):
+        start = _clock()
+        print("Mars pack with kernels, uniform random evidence: largest absolute marginal error against "
+              "variable elimination\n")
+        print("\n".join(mars_table(args.seeds, args.max_size, args.generic_max)))
+        print(f"\n{_timing(start)}\n")
+    if args.part in ("bnlearn", "all"):
+        start = _clock()
+        print("bnlearn networks: generic loopy_bp against variable elimination\n")
+        print("\n".join(bnlearn_table(args.bnlearn_seeds)))
+        print(f"\n{_timing(start)}\n")
     return 0
 
 

@@ -47,7 +47,8 @@ __all__ = [
     "Expanded", "expand", "belief_from", "exact_marginals", "belief_marginals", "latent_copies",
     "polytree_networks", "Cell", "SOFT_STATES", "chi_square_critical", "chi_square_statistic",
     "KERNEL_SCENARIO", "KERNEL_VARIABLES", "kernel_accuracy", "BNLEARN_NETWORKS", "BNLEARN_EVIDENCE",
-    "read_bif", "forward_sample", "bnlearn_evidence", "loopy_error",
+    "read_bif", "forward_sample", "bnlearn_evidence", "loopy_error", "WORLD_INSTANCES", "WORLD_MODELS", "WorldScenario",
+    "world_scenario", "world_accuracy",
 ]
 
 Cell = tuple[int, int]
@@ -633,3 +634,138 @@ def loopy_error(net: DiscreteBayesianNetwork, evidence: dict[str, str]) -> tuple
         got = np.array([res.marginals[n][s] for s in states])
         err = max(err, float(np.abs(got - exact[n]).max()))
     return err, res.converged
+
+
+# -- worlds drawn from the model (benchmarks/measure_accuracy.py, tests/test_engine_accuracy.py)
+#: Instances of each plate read in every cell of a drawn world: low, high (uniform), at most
+#: as many as the world holds there.
+WORLD_INSTANCES = (1, 3)
+#: The models of the drawn-world measurements: path (from the repository root), the
+#: sub-grid the world is drawn on (the mission's, which the density assumes), and the
+#: probability that a cell reading is taken in a cell (default 1).
+WORLD_MODELS: dict[str, tuple[str, int, dict[str, float]]] = {
+    "mars": ("domains/mars", 20, {}),                 # 0.01 x 20 x 20 = 4 rocks per cell
+    "plant": ("benchmarks/models/plant.yaml", 10, {}),  # 0.04 x 10 x 10 = 4 plants per cell
+    "landcover": ("benchmarks/models/landcover.yaml", 1, {"Z_cover": 0.25}),  # probe in 1 cell of 4
+}
+
+
+@dataclass
+class WorldScenario:
+    """Evidence drawn from a world sampled from the model, grouped as it is read: one group
+    per instance (all its readings at once) and one per cell (its cell readings)."""
+
+    scenario: Scenario
+    groups: list[tuple[Cell, int | None, dict[str, int]]]
+
+
+def _reading_vars(model: KnowledgeModel, plate: str) -> list[str]:
+    return [n for n, v in model.variables.items() if _repeatable(model, n) and v.plate == plate]
+
+
+def world_scenario(model: KnowledgeModel, size: int, rng: np.random.Generator, subgrid: int,
+                   p_cell: dict[str, float] | None = None,
+                   instances: tuple[int, int] = WORLD_INSTANCES) -> WorldScenario:
+    """A ``size`` x ``size`` world drawn from the model and readings drawn through the sensors.
+
+    The cell variables and the instances with their true features come from
+    :func:`geoplan.world.generate_world` (``regions=None``: the targets are sampled through
+    the network, kernels included); in each cell, ``instances`` (low, high) of the world's
+    instances of each plate are kept (a uniform count, capped by what the cell holds) and each
+    is read once with every reading of its plate; each cell reading is taken in a cell with
+    probability ``p_cell[name]`` (default 1).  Readings are drawn from the sensor CPTs given
+    the true state they measure; the groups are read in a random order.
+    """
+    from geoplan.world import generate_world
+
+    world = generate_world(model, size, size, subgrid, rng, regions=None)
+    sc = Scenario(size, size)
+    groups: list[tuple[Cell, int | None, dict[str, int]]] = []
+
+    def draw(z: str, true: int) -> int:
+        col = np.asarray(model.variables[z].table)[:, int(true)]
+        return int(rng.choice(len(col), p=col / col.sum()))
+
+    for plate in model.instance_plates:
+        table = world.instances[plate]
+        zs = _reading_vars(model, plate)
+        for cell in sc.cells:
+            here = np.nonzero((table.cell[:, 0] == cell[0]) & (table.cell[:, 1] == cell[1]))[0]
+            n = min(int(rng.integers(instances[0], instances[1] + 1)), len(here))
+            if n:
+                sc.instances[(plate, cell)] = n
+            for i, k in enumerate(here[:n]):
+                groups.append((cell, i, {z: draw(z, table.values[model.variables[z].parents[0]][k])
+                                         for z in zs}))
+    p_cell = p_cell or {}
+    zs = _reading_vars(model, CELL)
+    for cell in sc.cells:
+        got = {z: draw(z, world.cells[model.variables[z].parents[0]][cell])
+               for z in zs if rng.random() < p_cell.get(z, 1.0)}
+        if got:
+            groups.append((cell, None, got))
+    groups = [groups[i] for i in rng.permutation(len(groups))]
+    for cell, inst, got in groups:
+        sc.events.extend(Read(z, cell, inst, v) for z, v in got.items())
+    return WorldScenario(sc, groups)
+
+
+def _fill(belief: Any, ws: WorldScenario) -> None:
+    for (plate, cell), n in sorted(ws.scenario.instances.items()):
+        for _ in range(n):
+            belief.add_instance(plate, cell)
+    for cell, inst, got in ws.groups:
+        belief.update_view(cell, got, instance=inst)
+
+
+def _target_errors(model: KnowledgeModel, belief: Any, exact: dict[str, np.ndarray], size: int) -> np.ndarray:
+    errs = [np.abs(belief.marginal(t, (r, c)) - exact[node_name(t, (r, c))])
+            for t in model.targets for r in range(size) for c in range(size)]
+    return np.concatenate(errs)
+
+
+def world_accuracy(model: KnowledgeModel, ws: WorldScenario, seed: int, tree: bool = False,
+                   tol: float = 1e-9, plan: Any = None) -> dict[str, Any]:
+    """Errors of the general engine's target marginals against VE on one drawn world.
+
+    Returns ``"cluster"``: |error| of every target state of every cell for the belief the
+    mission holds (readings folded in group by group, each update converged to 1e-6);
+    ``"prior"``: the same after all the evidence is folded in at once (messages start from
+    the prior) and refined to ``tol``; ``"random"``: that refine restarted from random
+    messages (``rng=default_rng(seed)``); ``"gap"``: the largest difference between the two
+    refined beliefs (two fixed points when above 1e-4); with ``tree`` also ``"tree"``, the
+    tree engine's ``refine()`` (Mars-shaped models only).  ``plan``: the compiled plan the
+    general engine runs (default: the model's own).
+    """
+    from knowledge.inference import ClusterBelief
+
+    size = ws.scenario.rows
+    ex = expand(model, ws.scenario)
+    names = [node_name(t, (r, c)) for t in model.targets for r in range(size) for c in range(size)]
+    exact = exact_marginals(ex.net, ex.evidence, names)
+    out: dict[str, Any] = {}
+    seq = ClusterBelief(model, size, size, plan=plan)
+    _fill(seq, ws)
+    out["cluster"] = _target_errors(model, seq, exact, size)
+    prior = ClusterBelief(model, size, size, plan=plan)
+    with prior.deferred():
+        _fill(prior, ws)
+    res = prior.refine(tol=tol, max_iter=5000)
+    if not res.converged:
+        raise AssertionError(f"refine() from the prior did not converge (seed {seed}): {res}")
+    out["prior"] = _target_errors(model, prior, exact, size)
+    rand = prior.copy()
+    res = rand.refine(tol=tol, max_iter=5000, rng=np.random.default_rng(seed))
+    if not res.converged:
+        raise AssertionError(f"refine() from random messages did not converge (seed {seed}): {res}")
+    out["random"] = _target_errors(model, rand, exact, size)
+    out["gap"] = max(float(np.abs(prior.marginal(t, (r, c)) - rand.marginal(t, (r, c))).max())
+                     for t in model.targets for r in range(size) for c in range(size))
+    if tree:
+        b = Belief(model, size, size)
+        _fill(b, ws)
+        res = b.refine(tol=1e-10, max_iter=5000)
+        if not res.converged:
+            raise AssertionError(f"the tree engine's refine() did not converge (seed {seed}): {res}")
+        out["tree"] = _target_errors(model, b, exact, size)
+    return out
