@@ -117,7 +117,8 @@ def _timing(start: tuple[float, float]) -> str:
     return f"CPU {cpu - start[0]:.1f} s, wall {wall - start[1]:.1f} s, load average (1/5/15 min) {load}"
 
 
-def world_table(models: list[str], sizes: list[int], worlds: int) -> list[str]:
+def world_table(models: list[str], sizes: list[int], worlds: int,
+                instances: tuple[int, int] = (1, 3)) -> list[str]:
     """The drawn-world measurement (part 1): one row per model and size."""
     import numpy as np
 
@@ -128,6 +129,7 @@ def world_table(models: list[str], sizes: list[int], worlds: int) -> list[str]:
              "| mean of per-world max | CPU (s) | wall (s) |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     bistable: list[str] = []
+    largest_gap = 0.0
     for name in models:
         path, subgrid, p_cell = WORLD_MODELS[name]
         model = knowledge.load(ROOT / path)
@@ -137,8 +139,9 @@ def world_table(models: list[str], sizes: list[int], worlds: int) -> list[str]:
             errs: dict[str, list[np.ndarray]] = {}
             odd: list[tuple[int, float, dict]] = []
             for k in range(worlds):
-                ws = world_scenario(model, size, np.random.default_rng([size, k]), subgrid, p_cell)
+                ws = world_scenario(model, size, np.random.default_rng([size, k]), subgrid, p_cell, instances)
                 res = world_accuracy(model, ws, seed=k, tree=tree)
+                largest_gap = max(largest_gap, res["gap"])
                 if res["gap"] > 1e-4:
                     odd.append((k, res["gap"], res))
                     continue
@@ -164,7 +167,7 @@ def world_table(models: list[str], sizes: list[int], worlds: int) -> list[str]:
                   f"{_timing(start)}", file=sys.stderr, flush=True)
     lines.append("")
     lines.append(f"Worlds where refine from the prior and from random messages end more than 1e-4 apart: "
-                 f"{len(bistable)}")
+                 f"{len(bistable)} of {len(models) * len(sizes) * worlds} (largest difference {largest_gap:.1e})")
     if bistable:
         lines += ["", "| model | grid | world | gap | max error (prior) | max error (random) "
                   "| max error (mission belief) |", "|---|---|---|---|---|---|---|"] + bistable
@@ -228,6 +231,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--worlds", type=int, default=20, help="worlds per model and size (part 1)")
     ap.add_argument("--sizes", default="2,3,4", help="grid sides (part 1)")
     ap.add_argument("--models", default="mars,plant,landcover", help="models (part 1)")
+    ap.add_argument("--instances", default="1,3",
+                    help="instances kept per cell: LO,HI (uniform, capped by what the world holds; part 1)")
     ap.add_argument("--restarts", type=int, default=5, help="random restarts per constructed case (part 4)")
     ap.add_argument("--seeds", type=int, default=12, help="evidence sets per Mars grid, part 2 (a quarter on 5x5)")
     ap.add_argument("--bnlearn-seeds", type=int, default=5, help="evidence sets per bnlearn evidence size")
@@ -240,7 +245,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.part in ("worlds", "all"):
         start = _clock()
         print("Worlds drawn from the model: target marginals against variable elimination\n")
-        print("\n".join(world_table(args.models.split(","), [int(x) for x in args.sizes.split(",")], args.worlds)))
+        lo, hi = (int(x) for x in args.instances.split(","))
+        print(f"{lo}-{hi} instances per cell (capped by the world)\n")
+        print("\n".join(world_table(args.models.split(","), [int(x) for x in args.sizes.split(",")], args.worlds,
+                                     (lo, hi))))
         print(f"\n{_timing(start)}\n")
     if args.part in ("bistable", "all"):
         start = _clock()
