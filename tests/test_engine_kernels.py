@@ -4,7 +4,7 @@ The Mars pack's B and R depend on L through a radius-1 Gaussian kernel, so the t
 has loops.  On small tilings with seeded random evidence (rocks, repeated and soft readings,
 UV readings; ``KERNEL_SCENARIO`` in engine_strategies.py) the largest absolute marginal
 error of L, B and R against pgmpy's variable elimination must stay within the bounds
-measured by ``benchmarks/measure_accuracy.py`` (docs/engine-accuracy.md), for the online
+measured by ``benchmarks/measure_accuracy.py --part kernel`` (docs/engine-accuracy.md), for the online
 engine (assumed-density filtering) and for ``Belief.refine()`` (loopy BP).  ``refine()`` and
 the generic ``loopy_bp`` on the expanded network reach the same fixed point, on the Mars pack
 and on random tree templates with kernels.  Where the
@@ -25,7 +25,7 @@ from engine_strategies import (
     latent_copies, scenarios, tree_templates,
 )
 
-#: Largest errors measured by benchmarks/measure_accuracy.py (2x2 .. 5x5; docs/engine-accuracy.md),
+#: Largest errors measured by benchmarks/measure_accuracy.py --part kernel (2x2 .. 5x5; docs/engine-accuracy.md),
 #: times 1.5, rounded up.  Keys: "<engine> <variable>".
 BOUNDS = {
     "online L": 0.052, "online B": 0.021, "online R": 0.034,

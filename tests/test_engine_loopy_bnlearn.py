@@ -3,7 +3,7 @@
 ``loopy_bp`` runs on any pgmpy network; ``geoplan query --engine loopy`` uses it for models the
 online engine does not take.  On asia, alarm, child and insurance (bnlearn's BIF files as pgmpy
 ships them, read with pgmpy's BIFReader) its largest marginal error over several seeded
-evidence sets stays within the bounds measured by ``benchmarks/measure_accuracy.py`` and
+evidence sets stays within the bounds measured by ``benchmarks/measure_accuracy.py --part bnlearn`` and
 recorded in docs/engine-accuracy.md.  Evidence is a random subset of the nodes of a
 configuration drawn from the network, so it always has positive probability.
 """
