@@ -62,7 +62,7 @@ def test_every_planner_runs_on_any_valid_model(tmp_path_factory, generated, foot
     (folder / "mission.yaml").write_text(_mission_text("knowledge.yaml", data, footprint_cells, *grid))
     mission = load_mission(folder / "mission.yaml")
     for planner in available_planners():
-        options = {"iterations": 4} if planner == "mcts" else {}
+        options = {"mcts": {"iterations": 4}, "greedy": {"samples": 4}}.get(planner, {})
         a = run_mission(mission, planner, seed=3, options=options)
         final = a.log["final"]
         assert math.isfinite(final["information_gain"]) and math.isfinite(final["accuracy"]), planner
