@@ -80,6 +80,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_show(args: argparse.Namespace) -> int:
     from geoplan.sources import load_source
 
+    from geoplan.files import refuse_overwrite
+
+    if args.output:
+        refuse_overwrite([args.output], args.force)
     model = load_source(args.path)
     print(model.summary())
     if args.output:
@@ -114,11 +118,12 @@ def cmd_query(args: argparse.Namespace) -> int:
 def cmd_import(args: argparse.Namespace) -> int:
     from knowledge.interchange import import_network, to_yaml
 
+    from geoplan.files import atomic_write, refuse_overwrite
+
+    refuse_overwrite([args.output], args.force)
     model = import_network(args.network)
-    try:
-        Path(args.output).write_text(to_yaml(model), encoding="utf-8")
-    except OSError as exc:
-        raise GeoplanError(f"{args.output}: cannot write the knowledge file ({exc.strerror})") from None
+    text = to_yaml(model).encode("utf-8")
+    atomic_write(args.output, lambda fh: fh.write(text), "knowledge file")
     print(f"wrote {args.output} ({len(model.variables)} variables)")
     return 0
 
@@ -127,6 +132,9 @@ def cmd_export(args: argparse.Namespace) -> int:
     from geoplan.sources import load_source
     from knowledge.interchange import export_network
 
+    from geoplan.files import refuse_overwrite
+
+    refuse_overwrite([args.output], args.force)
     model = load_source(args.path)
     export_network(model, args.output, args.format, grid=args.grid)
     print(f"wrote {args.output}")
@@ -166,9 +174,15 @@ def _mission(path: str):
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from geoplan.report import write_mission_outputs
+    from geoplan.files import refuse_overwrite, staged_folder
+    from geoplan.report import output_names, write_mission_outputs
     from geoplan.simulate import run_mission
 
+    out = Path(args.output)
+    figures = _figures(args)
+    if out.exists() and not out.is_dir():
+        raise GeoplanError(f"{out}: not a folder; give a folder for the mission's outputs")
+    refuse_overwrite([out / name for name in output_names(figures)], args.force, "output")
     mission = _mission(args.path)
     if args.budget is not None:
         mission = mission.with_budget(args.budget)
@@ -182,28 +196,55 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         elif not args.quiet:
             print(line, file=sys.stderr)
 
-    out = Path(args.output)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise GeoplanError(f"{out}: cannot create the output folder ({exc.strerror})") from None
     explain = (lambda step, diag: print(f"step {step}:\n{_explain(diag)}", file=sys.stderr)) \
         if args.explain else None
     result = run_mission(mission, args.planner, args.seed, _options(args.option), progress, explain)
     if tty:
         print(file=sys.stderr)
-    files = write_mission_outputs(result, mission, args.output, animate=args.animate)
     f = result.log["final"]
-    print(f"{args.planner}: information gain {f['information_gain']:.3f} bits, accuracy {f['accuracy']:.2f} "
-          f"(uniform {f['uniform_accuracy']:.2f}) after {f['steps']} steps")
+
+    def summary() -> None:  # printed before the (slower) figures are drawn
+        print(f"{args.planner}: information gain {f['information_gain']:.3f} bits, accuracy {f['accuracy']:.2f} "
+              f"(uniform {f['uniform_accuracy']:.2f}) after {f['steps']} steps", flush=True)
+        if figures and not args.quiet:
+            print(f"drawing {', '.join(figures)} ...", file=sys.stderr, flush=True)
+
+    with staged_folder(out) as tmp:
+        files = write_mission_outputs(result, mission, tmp, figures=figures, before_figures=summary)
     for path in files:
-        print(f"wrote {path}")
+        print(f"wrote {out / path.name}")
     return 0
 
 
+def _figures(args: argparse.Namespace) -> list[str]:
+    """The figures ``simulate`` draws: ``--figures`` (comma-separated, ``none``), plus ``--animate``."""
+    from geoplan.report import FIGURES
+
+    if args.figures is None:
+        chosen = ["truth", "belief", "metrics"]
+    else:
+        chosen = [f.strip() for f in args.figures.split(",") if f.strip() and f.strip() != "none"]
+        for f in chosen:
+            if f not in FIGURES:
+                raise GeoplanError(f"--figures: unknown figure '{f}'{_did_you_mean(f, FIGURES)} "
+                                   f"(figures: {', '.join(FIGURES)}, or none)")
+    if args.animate and "animation" not in chosen:
+        chosen.append("animation")
+    return [f for f in FIGURES if f in chosen]
+
+
+def _did_you_mean(word: str, choices: Sequence[str]) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(word, list(choices), n=1)
+    return f"; did you mean '{close[0]}'?" if close else ""
+
+
 def cmd_init(args: argparse.Namespace) -> int:
+    from geoplan.files import refuse_overwrite
     from geoplan.onboard import init_state
 
+    refuse_overwrite([args.state], args.force, "state file")
     mission = _mission(args.path)
     state = init_state(mission, args.state, seed=args.seed, budget=args.budget)
     print(f"wrote {args.state}: mission {mission.name}, budget {state.budget:g}, "
@@ -264,6 +305,10 @@ def cmd_schema(args: argparse.Namespace) -> int:
     return 0
 
 
+#: the commands that run numba kernels (a first run compiles them)
+_JIT_COMMANDS = frozenset({"simulate", "init", "plan", "observe", "query"})
+
+
 # -- the parser --------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     from geoplan import __version__
@@ -290,6 +335,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("path", metavar="PATH", help="knowledge file, domain pack, pack name or network file")
     sp.add_argument("--grid", type=_grid, metavar="RxC", help="draw a small tiled grid with its spatial links")
     sp.add_argument("-o", "--output", metavar="FILE", help="figure to write (.png or .svg)")
+    sp.add_argument("--force", action="store_true", help="replace FILE if it exists")
 
     sp = add("query", cmd_query, "posterior of target nodes given evidence")
     sp.add_argument("path", metavar="PATH", help="knowledge file, domain pack, pack name or network file")
@@ -309,12 +355,14 @@ def build_parser() -> argparse.ArgumentParser:
     sp = add("import", cmd_import, "convert a BIF, XMLBIF, NET or UAI network into a knowledge file")
     sp.add_argument("network", metavar="NET", help="a .bif, .xmlbif, .net or .uai file (optionally .gz)")
     sp.add_argument("-o", "--output", required=True, metavar="FILE", help="knowledge file to write")
+    sp.add_argument("--force", action="store_true", help="replace FILE if it exists")
 
     sp = add("export", cmd_export, "write a knowledge model in an interchange format")
     sp.add_argument("path", metavar="PATH", help="knowledge file, domain pack, pack name or network file")
     sp.add_argument("--format", "-f", required=True, choices=["bif", "xmlbif", "uai", "net"])
     sp.add_argument("--grid", type=_grid, metavar="RxC", help="export the tiled network over this grid")
     sp.add_argument("-o", "--output", required=True, metavar="FILE", help="file to write")
+    sp.add_argument("--force", action="store_true", help="replace FILE if it exists")
 
     from geoplan.planners import available_planners
 
@@ -328,6 +376,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="planner option, e.g. samples=20 (repeatable)")
     sp.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="folder for mission.json and figures")
     sp.add_argument("--animate", action="store_true", help="also write a GIF of the belief evolving")
+    sp.add_argument("--figures", metavar="LIST",
+                    help="figures to draw, comma-separated: truth,belief,metrics,animation or none "
+                         "(default truth,belief,metrics)")
+    sp.add_argument("--force", action="store_true", help="replace outputs already in OUTDIR")
     sp.add_argument("--explain", action="store_true",
                     help="print each decision's root children (visits, mean reward, UCB) on stderr (mcts)")
     sp.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
@@ -335,6 +387,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp = add("init", cmd_init, "start an on-board mission: write an empty state file")
     sp.add_argument("path", metavar="PATH", help="domain pack or mission file")
     sp.add_argument("--state", "--belief", dest="state", required=True, metavar="FILE", help="state file to write")
+    sp.add_argument("--force", action="store_true",
+                    help="replace the state file if it exists (its logged steps are lost)")
     sp.add_argument("--seed", type=int, default=0, help="seed of the planner's randomness")
     sp.add_argument("--budget", type=_budget, help="sensing budget (default: the mission file's)")
 
@@ -362,7 +416,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; return the exit status."""
+    """Run the command line; return the exit status.
+
+    Ctrl-C at any moment leaves complete files or none and exits 130; a closed standard output
+    (``| head -1``) ends quietly with 141 (see :mod:`geoplan._cli_safety`).
+    """
+    from geoplan._cli_safety import interrupt_guard, quiet_broken_pipe
+
+    with interrupt_guard():
+        return quiet_broken_pipe(lambda: _main(argv))
+
+
+def _main(argv: Sequence[str] | None) -> int:
     import warnings
 
     # pgmpy announces deprecations of modules geoplan does not use; keep them off the terminal
@@ -372,13 +437,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
+        if args.command in _JIT_COMMANDS:  # numba compiles on a first run: say so
+            from geoplan._progress import compile_notice
+
+            with compile_notice(quiet=bool(getattr(args, "quiet", False))):
+                return int(args.func(args))
         return int(args.func(args))
     except GeoplanError as exc:
         print(f"error: {exc}" if not isinstance(exc, KnowledgeError) else str(exc), file=sys.stderr)
         return 1
-    except KeyboardInterrupt:  # pragma: no cover
+    except KeyboardInterrupt:  # pragma: no cover - only when the guard could not be installed
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        raise
     except Exception as exc:  # pragma: no cover - a bug, not bad input: say so, briefly
         if args.verbose:
             raise

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import BinaryIO
+from typing import BinaryIO, Callable, Iterable
 
 from .files import atomic_write
 from .mission import Mission
 from .simulate import MissionResult
 
-__all__ = ["write_mission_outputs", "write_json"]
+__all__ = ["write_mission_outputs", "write_json", "output_names", "FIGURES"]
 
 
 def write_json(data: object, path: Path) -> None:
@@ -22,20 +22,43 @@ def write_json(data: object, path: Path) -> None:
     atomic_write(path, write, "JSON file")
 
 
+#: the figures ``geoplan simulate`` can draw, in the order they are drawn
+FIGURES = ("truth", "belief", "metrics", "animation")
+#: the file each figure is written to
+FIGURE_FILES = {"truth": "truth.png", "belief": "belief.png", "metrics": "metrics.png", "animation": "belief.gif"}
+#: the logs ``geoplan simulate`` always writes
+LOG_FILES = ("mission.json", "timings.json")
+
+
+def output_names(figures: Iterable[str]) -> list[str]:
+    """The names of the files ``write_mission_outputs`` writes with these ``figures``."""
+    return [*LOG_FILES, *(FIGURE_FILES[f] for f in FIGURES if f in set(figures))]
+
+
 def write_mission_outputs(result: MissionResult, mission: Mission, outdir: str | Path,
-                          animate: bool = False) -> list[Path]:
-    """Write ``mission.json``, ``timings.json`` and the figures into ``outdir``; return the paths."""
+                          animate: bool = False, figures: Iterable[str] | None = None,
+                          before_figures: Callable[[], None] | None = None) -> list[Path]:
+    """Write ``mission.json``, ``timings.json`` and the figures into ``outdir``; return the paths.
+
+    ``figures`` names the figures to draw (:data:`FIGURES`; default truth, belief and metrics,
+    plus the animation if ``animate``); ``before_figures`` is called once the logs are written,
+    before the (slower) figures are drawn.
+    """
     from .plots.mission import animate_belief, plot_belief, plot_metrics, plot_truth
 
+    chosen = set(("truth", "belief", "metrics") if figures is None else figures)
+    if animate:
+        chosen.add("animation")
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     files = [out / "mission.json", out / "timings.json"]
     write_json(result.log, files[0])
     write_json(result.timings, files[1])
-    for name, fn in (("truth.png", plot_truth), ("belief.png", plot_belief), ("metrics.png", plot_metrics)):
-        fn(result, mission, out / name)
-        files.append(out / name)
-    if animate:
-        animate_belief(result, mission, out / "belief.gif")
-        files.append(out / "belief.gif")
+    if before_figures is not None:
+        before_figures()
+    draw = {"truth": plot_truth, "belief": plot_belief, "metrics": plot_metrics, "animation": animate_belief}
+    for name in FIGURES:
+        if name in chosen:
+            draw[name](result, mission, out / FIGURE_FILES[name])
+            files.append(out / FIGURE_FILES[name])
     return files

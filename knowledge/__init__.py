@@ -11,11 +11,40 @@
 ['L']
 """
 
+from typing import TYPE_CHECKING, Any
+
 from .errors import Diagnostic, ExpansionTooLarge, GeoplanError, InferenceError, KnowledgeError
-from .language import CELL, Density, Domain, Kernel, KnowledgeModel, Plate, Sensor, Variable
-from .loader import load, loads, validate
-from .names import NodeName, count_node_name, node_name, parse_node_name
-from .compiler import TiledNetwork, expand_kernel_table, template_network
+
+# Nothing heavy at import (STYLE.md): the loader, the compiler (pgmpy) and the rest load on first
+# use, so that ``geoplan --help`` and ``geoplan validate`` start fast.
+_LAZY = {
+    "load": "loader", "loads": "loader", "validate": "loader",
+    "KnowledgeModel": "language", "Domain": "language", "Variable": "language", "Plate": "language",
+    "Density": "language", "Kernel": "language", "Sensor": "language", "CELL": "language",
+    "TiledNetwork": "compiler", "template_network": "compiler", "expand_kernel_table": "compiler",
+    "node_name": "names", "parse_node_name": "names", "count_node_name": "names", "NodeName": "names",
+}
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .compiler import TiledNetwork, expand_kernel_table, template_network
+    from .language import CELL, Density, Domain, Kernel, KnowledgeModel, Plate, Sensor, Variable
+    from .loader import load, loads, validate
+    from .names import NodeName, count_node_name, node_name, parse_node_name
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        from importlib import import_module
+
+        value = getattr(import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'knowledge' has no attribute '{name}'")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = [
     # loading
