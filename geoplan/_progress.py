@@ -20,7 +20,7 @@ NOTICE = "compiling the numba kernels (first run only; later runs load them from
 def _listener_class() -> type:
     from numba.core import event
 
-    class CompileProgress(event.Listener):  # type: ignore[misc]
+    class CompileProgress(event.Listener):
         """Count the compilations of one command, with a notice at the first."""
 
         def __init__(self, stream: TextIO, quiet: bool) -> None:

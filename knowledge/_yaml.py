@@ -23,7 +23,12 @@ from yaml.constructor import SafeConstructor
 
 from .errors import Diagnostic, Diagnostics, KnowledgeError
 
-__all__ = ["Node", "read_yaml", "parse_yaml"]
+__all__ = ["Node", "read_yaml", "parse_yaml", "MAX_TEXT_CHARS", "MAX_EXPANDED_VALUES"]
+
+#: the largest document read, in characters (the largest bnlearn network written out is far smaller)
+MAX_TEXT_CHARS = 20_000_000
+#: the most values a document may hold once its aliases ('*name') are expanded
+MAX_EXPANDED_VALUES = 1_000_000
 
 _BOOL = "tag:yaml.org,2002:bool"
 #: Implicit resolvers of YAML 1.1 that knowledge files do without.
@@ -58,6 +63,9 @@ class Node:
     text: str | None = None
     #: Where the key holding this value stands (None for the root and list items).
     key_at: tuple[int, int] | None = None
+    #: What YAML 1.1 would read as a number but is not written in decimal (``0x1``, ``0o7``,
+    #: ``1:00``, ``.inf``, ``.nan``): kept as its text, so a state may be named so, but it is no number.
+    nondecimal: bool = False
 
     @property
     def shown(self) -> str:
@@ -74,6 +82,8 @@ class Node:
             return "mapping"
         if isinstance(self.value, list):
             return "list"
+        if self.nondecimal:
+            return "number not written in decimal"
         if self.value is None:
             return "null"
         if isinstance(self.value, bool):
@@ -111,6 +121,7 @@ class Node:
         return self.value
 
 
+_SIGNED_DOT_FLOAT = re.compile(r"^[-+]\.[0-9]+(?:[eE][-+]?[0-9]+)?$")
 _EXP_FLOAT = re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$")
 
 
@@ -128,6 +139,8 @@ def _loader() -> type[yaml.SafeLoader]:
     KnowledgeLoader.add_implicit_resolver(_BOOL, _TRUE_FALSE, list("tTfF"))
     # YAML 1.2 also reads '1e-3' (no dot) as a number; YAML 1.1 would keep it text
     KnowledgeLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXP_FLOAT, list("-+0123456789."))
+    # and '-.5' (YAML 1.1 reads it as text)
+    KnowledgeLoader.add_implicit_resolver("tag:yaml.org,2002:float", _SIGNED_DOT_FLOAT, list("-+"))
     return KnowledgeLoader
 
 
@@ -208,7 +221,24 @@ class _Builder:
             self.diags.error(line, col, f"cannot read {node.value!r} as {kind}",
                              f"remove the tag '!!{kind}' or fix the value")
             return Node(None, line, col)
+        if node.style is None and isinstance(value, (int, float, str)) and not isinstance(value, bool):
+            written = node.value.strip()
+            if isinstance(value, str) and _OCTAL_1_2.match(written):
+                return Node(node.value, line, col, text=node.value, nondecimal=True)
+            if not isinstance(value, str) and not _DECIMAL.match(written):
+                return Node(node.value, line, col, text=node.value, nondecimal=True)
+            if isinstance(value, int) and written.lstrip("+-").isdigit():
+                value = int(written, 10)  # '010' is ten (YAML 1.1 would read eight)
         return Node(value, line, col, text=node.value)
+
+
+#: a number as knowledge files write it: decimal digits, an optional fraction and exponent
+_DECIMAL = re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?$")
+#: YAML 1.2's octal, which YAML 1.1 reads as text
+_OCTAL_1_2 = re.compile(r"^[-+]?0o[0-7]+$")
+#: the hint for a number not written in decimal
+NONDECIMAL_HINT = ("numbers are written in decimal only (no 0x, 0o, 0b, no sexagesimal 1:00, no .inf or "
+                   ".nan); quote the value if it is a name")
 
 
 def _short_tag(tag: str) -> str:
@@ -227,6 +257,10 @@ def _kind_of(node: yaml.Node) -> str:
 def parse_yaml(text: str, path: str = "<string>") -> Node:
     """Parse YAML text into a :class:`Node` tree; raise :class:`KnowledgeError` on failure."""
     diags = Diagnostics(path)
+    if len(text) > MAX_TEXT_CHARS:
+        raise KnowledgeError(Diagnostic(path, 0, 0, f"the file holds {len(text):,} characters, more than the "
+                                                    f"{MAX_TEXT_CHARS:,} a knowledge file may hold",
+                                        "split the domain, or check that this is the file you meant"))
     if not text.strip():
         raise KnowledgeError(Diagnostic(path, 0, 0, "the file is empty, expected a knowledge file",
                                         _START_HINT))
@@ -243,6 +277,8 @@ def parse_yaml(text: str, path: str = "<string>") -> Node:
     except RecursionError:
         raise KnowledgeError(Diagnostic(path, 0, 0, _TOO_DEEP)) from None
     nodes = [n for n in nodes if n is not None]
+    if nodes:
+        _check_expansion(nodes[0], path)
     if not nodes:
         raise KnowledgeError(Diagnostic(path, 0, 0, "the file holds no data, expected a knowledge file",
                                         _START_HINT))
@@ -257,6 +293,44 @@ def parse_yaml(text: str, path: str = "<string>") -> Node:
         raise KnowledgeError(Diagnostic(path, 0, 0, _TOO_DEEP)) from None
     diags.raise_if_errors()
     return root
+
+
+def _check_expansion(root: yaml.Node, path: str) -> None:
+    """Refuse a document whose aliases expand to more than :data:`MAX_EXPANDED_VALUES` values.
+
+    The sizes are counted once per shared node (linear in the document, not in its expansion);
+    a node that refers to itself counts once.
+    """
+    sizes: dict[int, int] = {}
+    active: set[int] = set()
+    # iterative post-order walk: the document may be nested deeply
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        if key in sizes and not done:
+            continue
+        children: list[yaml.Node] = []
+        if isinstance(node, yaml.MappingNode):
+            children = [n for kv in node.value for n in kv]
+        elif isinstance(node, yaml.SequenceNode):
+            children = list(node.value)
+        if not done:
+            if key in active:  # a self-reference, met again on the way down
+                continue
+            active.add(key)
+            stack.append((node, True))
+            stack.extend((c, False) for c in children if id(c) not in sizes and id(c) not in active)
+            continue
+        active.discard(key)
+        total = 1 + sum(sizes.get(id(c), 1) for c in children)
+        sizes[key] = total
+        if total > MAX_EXPANDED_VALUES:
+            mark = node.start_mark
+            raise KnowledgeError(Diagnostic(
+                path, mark.line + 1, mark.column + 1,
+                f"the aliases ('*name') here expand to more than {MAX_EXPANDED_VALUES:,} values",
+                "write the values out, or nest fewer aliases (a knowledge file never needs this many)"))
 
 
 def _syntax_error(exc: yaml.MarkedYAMLError, path: str) -> Diagnostic:
@@ -300,6 +374,14 @@ def read_yaml(path: str | Path) -> Node:
     if p.is_dir():
         raise KnowledgeError(Diagnostic(str(p), 0, 0, "is a folder, expected a YAML file",
                                         "name the knowledge file inside the folder"))
+    try:
+        size = p.stat().st_size
+    except OSError:
+        size = 0
+    if size > 4 * MAX_TEXT_CHARS:  # do not read it at all (UTF-8 holds at most 4 bytes a character)
+        raise KnowledgeError(Diagnostic(str(p), 0, 0, f"the file holds {size:,} bytes, more than a knowledge "
+                                                      f"file may hold ({MAX_TEXT_CHARS:,} characters)",
+                                        "split the domain, or check that this is the file you meant"))
     try:
         text = p.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:

@@ -26,7 +26,7 @@ Every reader accepts gzipped files (``.gz`` after the suffix, or gzip content).
 >>> model.variables["A"].states
 ('yes', 'no')
 >>> safe_state(">=7.5")
-'ge7.5'
+'>=7.5'
 >>> portable_name("R[2,3,#0]"), tiled_name("R__r2_c3_i0")
 ('R__r2_c3_i0', 'R[2,3,#0]')
 """
@@ -83,7 +83,6 @@ RENORMALISE_TOLERANCE = 0.01
 
 _FORMAT_OF_SUFFIX = {".bif": "bif", ".xmlbif": "xmlbif", ".xml": "xmlbif", ".net": "net", ".uai": "uai"}
 _FORMAT_NAMES = {"bif": "BIF", "xmlbif": "XMLBIF", "net": "Hugin NET", "uai": "UAI"}
-_COMPARISONS = ((">=", "ge"), ("<=", "le"), ("!=", "ne"), ("==", "eq"), ("=", "eq"))
 _PORTABLE = re.compile(r"^(?P<var>.+)__r(?P<r>\d+)_c(?P<c>\d+)(?:_i(?P<i>\d+))?(?:_k(?P<k>\d+))?$")
 
 
@@ -103,21 +102,16 @@ def safe_name(text: str) -> str:
 
 
 def safe_state(text: str) -> str:
-    """A valid knowledge state name for ``text``.
+    """A valid knowledge state name for ``text``: the text itself, but for its control characters.
 
-    Spaces at the ends are dropped; inner line breaks become spaces; the comparisons
-    ``>= <= != ==`` and a lone ``=`` become ``ge le ne eq eq``; each of ``[ ] , # @`` becomes
-    ``_``.  Valid state names are returned unchanged.
+    Spaces at the ends are dropped; line breaks, tabs and other control characters become
+    spaces.  Every other state name (``>=7.5``, ``[0,5)``) is kept exactly, so that networks
+    survive a round trip through the knowledge language.
 
-    >>> safe_state(">=7.5"), safe_state("[0,5)"), safe_state(" low ")
-    ('ge7.5', '_0_5)', 'low')
+    >>> safe_state(">=7.5"), safe_state("[0,5)"), safe_state(" low "), safe_state("a\\nb")
+    ('>=7.5', '[0,5)', 'low', 'a b')
     """
-    state = " ".join(text.split("\n")).strip()
-    if _STATE.match(state):
-        return state
-    for op, word in _COMPARISONS:
-        state = state.replace(op, word)
-    state = re.sub(r"[\[\],#@]", "_", state).strip()
+    state = re.sub(r"[\x00-\x1f\x7f]", " ", text).strip()
     return state or "_"
 
 
@@ -218,7 +212,7 @@ def read_network(path: str | Path) -> "DiscreteBayesianNetwork":
     fmt = _format_of(p)
     data = _read_bytes(p)
     try:
-        net = _PARSERS[fmt](data)
+        net = _parse_bif(data, str(p)) if fmt == "bif" else _PARSERS[fmt](data)
     except KnowledgeError:
         raise
     except Exception as exc:  # pgmpy's parsers raise anything from IndexError to pyparsing errors
@@ -232,8 +226,76 @@ def read_network(path: str | Path) -> "DiscreteBayesianNetwork":
     return net
 
 
-def _parse_bif(data: bytes) -> "DiscreteBayesianNetwork":
-    return _bif_reader_class()(string=_decode(data)).get_model()
+def _parse_bif(data: bytes, path: str = "") -> "DiscreteBayesianNetwork":
+    text = _decode(data)
+    _check_bif(text, path)
+    return _bif_reader_class()(string=text).get_model()
+
+
+_BIF_VARIABLE = re.compile(r"\bvariable\s+([^\s{]+)\s*\{")
+_BIF_TYPE = re.compile(r"type\s+discrete\s*\[\s*(\d+)\s*\]\s*\{([^}]*)\}\s*;")
+_BIF_PROBABILITY = re.compile(r"\bprobability\s*\(\s*([^|)]+?)\s*(?:\|\s*([^)]*?))?\s*\)\s*\{")
+_BIF_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def _check_bif(text: str, path: str) -> None:
+    """The structure pgmpy's BIF grammar needs, checked first so that a mistake gets its line.
+
+    Braces balanced; each ``variable`` block with its ``type discrete [ N ] { ... };`` and N
+    states; each ``probability`` block naming declared variables with as many numbers as its
+    table needs.  What passes is then read by pgmpy.
+    """
+    from .errors import Diagnostic
+
+    def fail(pos: int, message: str, hint: str) -> KnowledgeError:
+        line = text.count("\n", 0, pos) + 1
+        col = pos - (text.rfind("\n", 0, pos) + 1) + 1
+        return KnowledgeError(Diagnostic(str(path), line, col, f"{message}; {hint}"))
+
+    opened: list[int] = []
+    blocks: list[tuple[int, int]] = []  # (start, end) of the top-level blocks
+    for i, ch in enumerate(text):
+        if ch == "{":
+            opened.append(i)
+        elif ch == "}":
+            if not opened:
+                raise fail(i, "a '}' closes no block", "remove it, or add the '{' it closes")
+            start = opened.pop()
+            if not opened:
+                blocks.append((start, i))
+    if opened:
+        raise fail(opened[0], "this block is not closed (the file ends first)",
+                   "close it with '}'; the file may be cut short")
+    body_of = {start: text[start + 1:end] for start, end in blocks}
+    cards: dict[str, int] = {}
+    for m in _BIF_VARIABLE.finditer(text):
+        body = body_of.get(m.end() - 1)
+        if body is None:
+            continue
+        t = _BIF_TYPE.search(body)
+        if t is None:
+            raise fail(m.start(), f"variable '{m.group(1)}' has no 'type discrete [ N ] {{ ... }};' line",
+                       "declare its states, e.g. 'type discrete [ 2 ] { low, high };'")
+        states = [x.strip() for x in t.group(2).split(",") if x.strip()]
+        if len(states) != int(t.group(1)):
+            raise fail(m.start(), f"variable '{m.group(1)}' declares {t.group(1)} states but lists "
+                                  f"{len(states)}", "make the count in [ ] match the states listed")
+        cards[m.group(1)] = len(states)
+    for m in _BIF_PROBABILITY.finditer(text):
+        body = body_of.get(m.end() - 1)
+        names = [m.group(1).strip(), *(x.strip() for x in (m.group(2) or "").split(",") if x.strip())]
+        unknown = [n for n in names if n not in cards]
+        if unknown:
+            raise fail(m.start(), f"the probability block names '{unknown[0]}', which no variable block declares",
+                       "declare it with a 'variable' block, or fix the name")
+        if body is None or "table" not in body:
+            continue
+        values = _BIF_NUMBER.findall(body.split("table", 1)[1])
+        need = math.prod(cards[n] for n in names)
+        if len(values) != need:
+            raise fail(m.start(), f"the table of '{names[0]}' holds {len(values)} number(s), expected {need} "
+                                  f"({' x '.join(str(cards[n]) for n in names)} states)",
+                       "give one probability per combination of the states")
 
 
 @lru_cache(maxsize=1)

@@ -18,7 +18,7 @@ from typing import Any, Iterable
 import networkx as nx
 import numpy as np
 
-from ._yaml import Node, parse_yaml, read_yaml
+from ._yaml import NONDECIMAL_HINT, Node, parse_yaml, read_yaml
 from .errors import Diagnostic, Diagnostics, KnowledgeError
 from .language import CELL, ROLES, Density, Domain, Kernel, KnowledgeModel, Plate, Sensor, Variable
 
@@ -27,13 +27,15 @@ __all__ = ["load", "loads", "validate", "resolve_path", "SUM_TOLERANCE", "MAX_RA
 #: How far a distribution may sum away from 1.
 SUM_TOLERANCE = 1e-6
 #: Largest kernel radius accepted (cells).
+#: the smallest kernel sigma, in cells (smaller spreads underflow: use radius 0)
+MIN_SIGMA = 1e-3
 MAX_RADIUS = 10
 FORMAT_VERSION = 1
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
-#: State names are freer (imported networks use e.g. '0-5' or '>100'): no spaces at the ends,
-#: none of the characters that node names and evidence use.
-_STATE = re.compile(r"^[^\s\[\],#@=]([^\[\],#@=\n]*[^\s\[\],#@=])?$")
+#: State names are free text (imported networks use e.g. '0-5', '>=7.5' or '[0,5)'): anything
+#: YAML can quote, except control characters (line breaks, tabs) and spaces at the ends.
+_STATE = re.compile(r"^[^\s\x00-\x1f\x7f](?:[^\x00-\x1f\x7f]*[^\s\x00-\x1f\x7f])?$")
 _TOP_KEYS = ("geoplan", "domain", "plates", "variables", "sensors")
 _DOMAIN_KEYS = ("name", "version", "description", "authors", "references")
 _PLATE_KEYS = ("description", "inside", "density")
@@ -166,6 +168,8 @@ class _Checker:
     # -- helpers -------------------------------------------------------------------------
     def err(self, node: Node | tuple[int, int], message: str, hint: str = "", key: str = "") -> None:
         line, col = (node.line, node.column) if isinstance(node, Node) else node
+        if isinstance(node, Node) and node.nondecimal:
+            hint = NONDECIMAL_HINT
         self.diags.error(line, col, message, hint, key)
 
     def mapping(self, node: Node | None, what: str, hint: str = "") -> dict[str, Node] | None:
@@ -208,12 +212,18 @@ class _Checker:
             self.err(node, f"{what} '{text}' is not a valid name",
                      "use letters, digits, '_', '.', '-', starting with a letter or '_'", key=text)
             return False
+        if what != "domain name" and text.endswith(".count"):
+            self.err(node, f"{what} '{text}' ends in '.count', which names the density count of a plate "
+                           f"(e.g. '{text}[2,3]' is the count of plate '{text[:-len('.count')]}' in cell (2, 3))",
+                     f"rename it, e.g. '{text[:-len('.count')]}_count'", key=text)
+            return False
         return True
 
     def state_name(self, node: Node | tuple[int, int], text: str, owner: str) -> bool:
         if not _STATE.match(text):
             self.err(node, f"state '{text}' of '{owner}' is not a valid state name",
-                     "a state name may not be empty, start or end with spaces, or contain [ ] , # @ =",
+                     "a state name may be any text (quote it if YAML would read it otherwise) but not be empty, "
+                     "start or end with spaces, or hold line breaks, tabs or other control characters",
                      key=text)
             return False
         return True
@@ -341,6 +351,7 @@ class _Checker:
             return None
         states: list[str] = []
         descriptions: dict[str, str] = {}
+        bad = False  # every invalid state is reported, then the variable is given up
         if node.kind == "mapping":
             for s, d in node.value.items():
                 states.append(s)
@@ -350,27 +361,31 @@ class _Checker:
                     self.err(d, f"the description of state '{s}' of '{owner}' must be text, "
                                 f"found a {d.kind}", key=s)
                 if not self.state_name(node.pos_of(s), s, owner):
-                    return None
+                    bad = True
         elif node.kind == "list":
             seen: dict[str, Node] = {}
             for item in node.value:
-                if item.kind not in ("string", "number", "boolean"):
+                if item.kind not in ("string", "number", "boolean", "number not written in decimal"):
                     self.err(item, f"a state of '{owner}' must be a name, found a {item.kind}",
                              "write the states as a list of names, e.g. '[low, high]'", key="states")
-                    return None
+                    bad = True
+                    continue
                 s = _scalar_text(item)
                 if s in seen:
                     self.err(item, f"state '{s}' of '{owner}' is listed twice (first on line {seen[s].line})",
                              "state names of one variable must be distinct", key=s)
-                    return None
+                    bad = True
+                    continue
                 if not self.state_name(item, s, owner):
-                    return None
+                    bad = True
                 seen[s] = item
                 states.append(s)
         else:
             self.err(node, f"the states of '{owner}' must be a list of names, found a {node.kind} "
                            f"({node.shown})",
                      "write e.g. 'states: [low, medium, high]'", key="states")
+            return None
+        if bad:
             return None
         if len(states) < 2:
             self.err(node, f"'{owner}' has {len(states)} state(s), expected at least 2",
@@ -736,6 +751,12 @@ class _Checker:
             self.err(km["parent"], f"the kernel parent '{parent}' of '{name}' is on plate "
                                    f"'{headers[parent]['plate']}', expected a parent on the cell plate",
                      "a kernel spreads a cell variable's influence to neighbouring cells", key="parent")
+        elif parent == name:
+            self.err(km["parent"], f"the kernel of '{name}' is on '{name}' itself: a kernel spreads the "
+                                   f"influence of a parent over the neighbouring cells",
+                     f"put the kernel on a child of '{name}' (a variable with '{name}' among its parents), "
+                     "or remove it" if not h["declared"] else
+                     f"name one of the parents of '{name}' ({', '.join(h['declared'])})", key="parent")
         elif parent not in h["declared"] and not h["broken"]:  # else the parents were reported
             self.err(km["parent"], f"the kernel of '{name}' is on '{parent}', which is not among its parents "
                                    f"({', '.join(h['declared']) or 'none'})",
@@ -754,6 +775,13 @@ class _Checker:
         if not (math.isfinite(value) and value > 0):
             self.err(sigma, f"kernel sigma of '{name}' is {sigma.shown}, expected a number > 0",
                      "sigma is the spread in cells, e.g. 1.0", key="sigma")
+            return None
+        if value < MIN_SIGMA:
+            self.err(sigma, f"kernel sigma of '{name}' is {sigma.shown}, below the smallest spread "
+                            f"{MIN_SIGMA:g} cells (the neighbours' weights are then zero and the arithmetic "
+                            "breaks down)",
+                     "for no spread to the neighbouring cells write 'radius: 0'; else e.g. 'sigma: 0.5'",
+                     key="sigma")
             return None
         return value
 

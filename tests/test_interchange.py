@@ -10,6 +10,7 @@ Large networks run under ``-m slow``.
 from __future__ import annotations
 
 import gzip
+import json
 import importlib.resources
 import logging
 import re
@@ -197,11 +198,16 @@ def test_plain_pgmpy_readers_see_the_same_file(name: str, tmp_path: Path) -> Non
         assert np.array_equal(np.array(values, dtype=float), rows), child
 
 
-def test_child_state_with_equals_sign_is_renamed() -> None:
+def test_child_state_with_comparison_is_kept_exactly(tmp_path: Path) -> None:
     v = imported("child").variables["CO2Report"]
     assert ">=7.5" in [str(s) for s in original("child").get_cpds("CO2Report").state_names["CO2Report"]]
-    assert v.states == ("<7.5", "ge7.5")
-    assert v.state_descriptions == {"ge7.5": "'>=7.5' in the imported network"}
+    assert v.states == ("<7.5", ">=7.5")
+    assert v.state_descriptions == {}
+    model = knowledge.loads(to_yaml(imported("child")))
+    for fmt in ("bif", "xmlbif"):
+        export_network(model, tmp_path / f"child.{fmt}", fmt)
+        back = read_network(tmp_path / f"child.{fmt}")
+        assert [str(s) for s in back.get_cpds("CO2Report").state_names["CO2Report"]] == ["<7.5", ">=7.5"]
 
 
 # -- the Mars pack -----------------------------------------------------------------------
@@ -324,11 +330,16 @@ def test_safe_name(text: str, expected: str) -> None:
 
 
 @pytest.mark.parametrize(("text", "expected"), [
-    ("low", "low"), ("0-5", "0-5"), (">=7.5", "ge7.5"), ("<=3", "le3"), ("a=b", "aeqb"),
-    ("[0,5)", "_0_5)"), ("#1", "_1"), (" x y ", "x y"), ("a@b", "a_b"), (">100", ">100"),
+    ("low", "low"), ("0-5", "0-5"), (">=7.5", ">=7.5"), ("<=3", "<=3"), ("a=b", "a=b"),
+    ("[0,5)", "[0,5)"), ("#1", "#1"), (" x y ", "x y"), ("a@b", "a@b"), (">100", ">100"),
+    ("a\nb", "a b"), ("\ta\x00", "a"),
 ])
 def test_safe_state(text: str, expected: str) -> None:
     assert safe_state(text) == expected
+    states = knowledge.loads(f"geoplan: 1\ndomain: {{name: d, version: '1'}}\nvariables:\n"
+                             f"  A: {{states: [{json.dumps(expected)}, other], prior: [0.5, 0.5]}}\n"
+                             ).variables["A"].states
+    assert states == (expected, "other")
 
 
 def _net(cpds: list[TabularCPD]) -> DiscreteBayesianNetwork:
@@ -346,9 +357,9 @@ def test_from_pgmpy_renames_and_remembers_the_original() -> None:
     model = from_pgmpy(_net([a, b]), name="ward 3")
     assert model.domain.name == "ward_3"
     hr = model.variables["heart_rate"]
-    assert hr.states == ("<60", "_60_100)", "ge100")
+    assert hr.states == ("<60", "[60,100)", ">=100")  # state names are kept exactly
     assert hr.description == "'heart rate' in the imported network"
-    assert hr.state_descriptions["_60_100)"] == "'[60,100)' in the imported network"
+    assert hr.state_descriptions == {}
     assert model.variables["alarm_"].parents == ("heart_rate",)
     back = knowledge.loads(to_yaml(model))
     assert_same_model(model, back)

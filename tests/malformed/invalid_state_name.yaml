@@ -1,5 +1,5 @@
-# a state name holding a comma
-# expect: 15 | state 'a,b' of 'L' is not a valid state name
+# a state name ending in a space (the rest of any text YAML can quote is a valid state name)
+# expect: 15 | state 'a ' of 'L' is not a valid state name
 geoplan: 1
 domain:
   name: tiny
@@ -12,7 +12,7 @@ plates:
 variables:
   L:
     role: target
-    states: [dry, "a,b"]  # <- here
+    states: [dry, "a "]  # <- here
     prior: {dry: 0.6, wet: 0.4}
   B:
     states: [low, high]

@@ -1,5 +1,5 @@
 # a probability that is not a number
-# expect: 16 | P(L=wet) | nan | outside [0, 1]
+# expect: 16 | P(L=wet) | '.nan' | not written in decimal
 geoplan: 1
 domain:
   name: tiny
