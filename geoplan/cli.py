@@ -125,6 +125,9 @@ def cmd_import(args: argparse.Namespace) -> int:
     text = to_yaml(model).encode("utf-8")
     atomic_write(args.output, lambda fh: fh.write(text), "knowledge file")
     print(f"wrote {args.output} ({len(model.variables)} variables)")
+    if Path(args.network).name.lower().removesuffix(".gz").endswith(".uai"):
+        print("note: UAI holds no state names: the states are named s0, s1, ... in the file's order",
+              file=sys.stderr)
     return 0
 
 
@@ -138,6 +141,9 @@ def cmd_export(args: argparse.Namespace) -> int:
     model = load_source(args.path)
     export_network(model, args.output, args.format, grid=args.grid)
     print(f"wrote {args.output}")
+    if args.format == "uai":
+        print("note: UAI holds no state names: the states are numbered 0, 1, ... in the order of each "
+              "variable's 'states'", file=sys.stderr)
     return 0
 
 

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import difflib
+import warnings
 from pathlib import Path
+
+import numpy as np
 
 from knowledge import KnowledgeModel, TiledNetwork, parse_node_name
 from knowledge.errors import GeoplanError
@@ -76,6 +79,57 @@ def build_network_for_query(model: KnowledgeModel, names: list[str], grid: tuple
 
 
 ENGINES = ("exact", "loopy", "online")
+#: the most memory a query's belief may take (the expanded network has its own limit in entries)
+MAX_QUERY_BYTES = 2_000_000_000
+
+
+def _array_bytes(obj: object, seen: set[int] | None = None, depth: int = 0) -> int:
+    """The bytes held by the numpy arrays reachable from ``obj`` (attributes, lists, dicts)."""
+    import numpy as np
+
+    seen = set() if seen is None else seen
+    if id(obj) in seen or depth > 4:
+        return 0
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        return int(obj.nbytes)
+    if isinstance(obj, dict):
+        items: list[object] = list(obj.values())
+    elif isinstance(obj, (list, tuple)):
+        items = list(obj)
+    elif hasattr(obj, "__dict__"):
+        items = list(vars(obj).values())
+    else:
+        return 0
+    return sum(_array_bytes(x, seen, depth + 1) for x in items)
+
+
+def belief_bytes(model: KnowledgeModel, rows: int, cols: int) -> int:
+    """The memory the online engine's belief over ``rows x cols`` takes, estimated before building it.
+
+    Measured on a 6 x 6 belief of the same model (the arrays grow with the cells), then scaled.
+    """
+    from knowledge.inference import Belief
+
+    side = 6
+    small = _array_bytes(Belief(model, side, side))
+    # besides its arrays the belief holds Python objects of about the same size again (Mars,
+    # 300 x 300: 244 MB resident for 109 MB of arrays)
+    return int(_OBJECT_FACTOR * small * rows * cols / (side * side))
+
+
+_OBJECT_FACTOR = 2.2
+
+
+def check_belief_memory(model: KnowledgeModel, rows: int, cols: int, limit: int = MAX_QUERY_BYTES) -> None:
+    """Raise :class:`QueryError` before building a belief that would take more than ``limit`` bytes."""
+    if rows * cols <= 36:
+        return
+    need = belief_bytes(model, rows, cols)
+    if need > limit:
+        raise QueryError(f"a belief over the {rows} x {cols} grid needs about {need / 1e9:.1f} GB "
+                         f"(limit {limit / 1e9:.1f} GB); nothing was built\n    hint: query a smaller grid "
+                         "(a window around the cells you ask about)")
 
 
 def run_query(source: str | Path | KnowledgeModel, evidence: dict[str, str], targets: list[str],
@@ -120,6 +174,7 @@ def _compact_query(model: KnowledgeModel, tiled: TiledNetwork | None, evidence: 
     from knowledge.inference.evidence import apply_evidence, marginal_by_name
 
     rows, cols = grid if grid is not None else (1, 1)
+    check_belief_memory(model, rows, cols)
     belief = Belief(model, rows, cols)
     if tiled is not None:
         for (plate, cell), n in tiled.instances.items():
@@ -160,10 +215,14 @@ def _pgmpy_query(net, evidence: dict[str, str], targets: list[str], engine: str)
     out: dict[str, dict[str, float]] = {}
     for t in targets:
         try:
-            f = ve.query([t], evidence=evidence, show_progress=False)
+            # pgmpy divides by P(evidence): its RuntimeWarnings are not for the user; what they
+            # announce (a zero or NaN) is checked just below and said in words
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                f = ve.query([t], evidence=evidence, show_progress=False)
         except (ValueError, ZeroDivisionError) as exc:
             raise QueryError(f"the evidence has probability zero ({exc})") from None
-        if not (f.values.sum() > 0):
+        if not (f.values.sum() > 0) or not np.isfinite(f.values).all():
             raise QueryError("the evidence has probability zero: " + ", ".join(f"{k}={v}" for k, v in evidence.items()))
         states = f.state_names[t]
         # pgmpy's elimination order may differ between processes, moving the last bit or two:

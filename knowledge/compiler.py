@@ -90,6 +90,15 @@ def expand_kernel_table(table: np.ndarray, axis: int, weights: np.ndarray) -> np
     return out
 
 
+def _bytes(n: float) -> str:
+    """A number of bytes for people: '3.2 GB'."""
+    for unit in ("bytes", "kB", "MB", "GB", "TB"):
+        if n < 1000 or unit == "TB":
+            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
+        n /= 1000
+    return f"{n:.1f} TB"  # pragma: no cover
+
+
 @dataclass
 class TiledNetwork:
     """The template tiled over a ``rows`` x ``cols`` grid, with instances added at run time.
@@ -120,7 +129,7 @@ class TiledNetwork:
     def _check_cell(self, cell: tuple[int, int]) -> tuple[int, int]:
         r, c = int(cell[0]), int(cell[1])
         if not (0 <= r < self.rows and 0 <= c < self.cols):
-            raise KnowledgeError(f"cell {cell} is outside the {self.rows} x {self.cols} grid")
+            raise KnowledgeError(f"cell ({r}, {c}) (row, column) is outside the {self.rows} x {self.cols} grid")
         return r, c
 
     def repeatable(self, variable: str) -> bool:
@@ -210,6 +219,61 @@ class TiledNetwork:
         return out
 
     # -- expansion -----------------------------------------------------------------------
+    def expansion_size(self) -> tuple[int, int]:
+        """``(nodes, cpt_entries)`` of :meth:`to_pgmpy`, counted without building anything.
+
+        Linear in the variables and the instances added, not in the cells: kernel windows are
+        grouped by their size, so that a 2000 x 2000 grid is counted in a few thousand steps.
+        """
+        model = self.model
+
+        def width(i: int, length: int, r: int) -> int:
+            return min(r, i) + min(r, length - 1 - i) + 1
+
+        def factors(v: Variable) -> tuple[int, int]:
+            """(entries besides the kernel parent, states of the kernel parent)."""
+            other, kernel_card = v.card, 1
+            for p in v.parents:
+                pv = model.variables[p]
+                if v.kernel is not None and p == v.kernel.parent:
+                    kernel_card = pv.card
+                else:
+                    other *= pv.card
+            return other, kernel_card
+
+        def size_at(v: Variable, cell: tuple[int, int]) -> int:
+            other, kc = factors(v)
+            if v.kernel is None:
+                return other
+            r = v.kernel.radius
+            return other * kc ** (width(cell[0], self.rows, r) * width(cell[1], self.cols, r))
+
+        nodes = entries = 0
+        for v in model.variables.values():
+            if v.plate != CELL:
+                for (plate, cell), n in self.instances.items():
+                    if plate == v.plate:
+                        nodes += n
+                        entries += n * size_at(v, cell)
+                continue
+            nodes += self.rows * self.cols
+            other, kc = factors(v)
+            if v.kernel is None:
+                entries += self.rows * self.cols * other
+                continue
+            r = v.kernel.radius
+            row_w: dict[int, int] = {}
+            col_w: dict[int, int] = {}
+            for i in range(self.rows):  # rows + cols steps, not rows x cols
+                row_w[width(i, self.rows, r)] = row_w.get(width(i, self.rows, r), 0) + 1
+            for j in range(self.cols):
+                col_w[width(j, self.cols, r)] = col_w.get(width(j, self.cols, r), 0) + 1
+            entries += sum(nr * nc * other * kc ** (wr * wc) for wr, nr in row_w.items() for wc, nc in col_w.items())
+        for (var, cell, _), n in self.readings.items():
+            nodes += n - 1
+            entries += (n - 1) * size_at(model.variables[var], cell)
+        return nodes, entries
+
     def to_pgmpy(self, max_cpd_entries: int = MAX_CPD_ENTRIES,
                  max_total_entries: int = MAX_TOTAL_ENTRIES) -> DiscreteBayesianNetwork:
         """Expand this snapshot into an explicit pgmpy network (passes ``check_model()``).
@@ -220,6 +284,12 @@ class TiledNetwork:
             When one CPT or the whole network would exceed the given sizes.
         """
         model = self.model
+        n_nodes, estimate = self.expansion_size()  # counted first, so a huge grid is refused at once
+        if estimate > max_total_entries and n_nodes > 100_000:  # a small one: its largest CPT is named below
+            raise ExpansionTooLarge(
+                f"the expanded {self.rows} x {self.cols} network needs {estimate:,} CPT entries in {n_nodes:,} "
+                f"nodes (about {_bytes(8 * estimate)}; limit {max_total_entries:,} entries); use a smaller "
+                "grid (a window around the cells you ask about), or the online engine")
         plan = []
         total = 0
         for name, var, cell, inst, _ in self.copies():

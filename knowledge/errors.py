@@ -34,7 +34,8 @@ class Diagnostic:
 
     def __str__(self) -> str:
         where = f"{self.path}:{self.line}:{self.column}" if self.line else f"{self.path}"
-        text = f"{where}: {self.severity}: {self.message}"
+        # no file (a model built in Python): no empty place before the colon
+        text = f"{where}: {self.severity}: {self.message}" if where else f"{self.severity}: {self.message}"
         if self.hint:
             text += f"\n    hint: {self.hint}"
         return text
