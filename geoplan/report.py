@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import BinaryIO, Callable, Iterable
+from typing import TYPE_CHECKING, BinaryIO, Callable, Iterable
 
 from .files import atomic_write
-from .mission import Mission
-from .simulate import MissionResult
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .mission import Mission
+    from .simulate import MissionResult
 
 __all__ = ["write_mission_outputs", "write_json", "output_names", "FIGURES"]
 
@@ -35,7 +37,7 @@ def output_names(figures: Iterable[str]) -> list[str]:
     return [*LOG_FILES, *(FIGURE_FILES[f] for f in FIGURES if f in set(figures))]
 
 
-def write_mission_outputs(result: MissionResult, mission: Mission, outdir: str | Path,
+def write_mission_outputs(result: "MissionResult", mission: "Mission", outdir: str | Path,
                           animate: bool = False, figures: Iterable[str] | None = None,
                           before_figures: Callable[[], None] | None = None) -> list[Path]:
     """Write ``mission.json``, ``timings.json`` and the figures into ``outdir``; return the paths.

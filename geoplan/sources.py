@@ -9,9 +9,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from knowledge import KnowledgeModel, load
+from typing import TYPE_CHECKING
+
 from knowledge.errors import KnowledgeError
-from knowledge.interchange import NETWORK_SUFFIXES, import_network
+
+if TYPE_CHECKING:  # pragma: no cover
+    from knowledge import KnowledgeModel
 
 __all__ = ["resolve_source", "load_source"]
 
@@ -39,8 +42,11 @@ def _suffix(p: Path) -> str:
     return suffixes[-1] if suffixes else ""
 
 
-def load_source(source: str | Path) -> KnowledgeModel:
+def load_source(source: str | Path) -> "KnowledgeModel":
     """Load a knowledge model from any source (see the module docstring)."""
+    from knowledge import load
+    from knowledge.interchange import NETWORK_SUFFIXES, import_network
+
     p = resolve_source(source)
     if p.is_file() and _suffix(p) in NETWORK_SUFFIXES:
         return import_network(p)

@@ -25,6 +25,9 @@ _LAZY = {
     "node_name": "names", "parse_node_name": "names", "count_node_name": "names", "NodeName": "names",
 }
 
+_SUBMODULES = frozenset({"compiler", "errors", "inference", "interchange", "language", "loader", "names", "schema",
+                         "_yaml"})
+
 if TYPE_CHECKING:  # pragma: no cover
     from .compiler import TiledNetwork, expand_kernel_table, template_network
     from .language import CELL, Density, Domain, Kernel, KnowledgeModel, Plate, Sensor, Variable
@@ -39,6 +42,10 @@ def __getattr__(name: str) -> Any:
         value = getattr(import_module(f".{_LAZY[name]}", __name__), name)
         globals()[name] = value
         return value
+    if name in _SUBMODULES:  # 'knowledge.language' and the like, as after 'import knowledge.language'
+        from importlib import import_module
+
+        return import_module(f".{name}", __name__)
     raise AttributeError(f"module 'knowledge' has no attribute '{name}'")
 
 

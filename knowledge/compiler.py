@@ -14,8 +14,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from pgmpy.factors.discrete import TabularCPD
-from pgmpy.models import DiscreteBayesianNetwork
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # pragma: no cover - pgmpy is imported where a network is built (it is slow to import)
+    from pgmpy.factors.discrete import TabularCPD
+    from pgmpy.models import DiscreteBayesianNetwork
 
 from .errors import ExpansionTooLarge, KnowledgeError
 from .language import CELL, KnowledgeModel, Variable
@@ -33,8 +36,10 @@ _LOG_TINY = math.log(1e-250)
 
 
 def _cpd(name: str, var: Variable, parent_names: list[str], parent_vars: list[Variable],
-         values: np.ndarray) -> TabularCPD:
+         values: np.ndarray) -> "TabularCPD":
     """A TabularCPD from a table of shape (K, K_parent_1, ..., K_parent_n)."""
+    from pgmpy.factors.discrete import TabularCPD
+
     card = var.card
     state_names = {name: list(var.states)}
     for pn, pv in zip(parent_names, parent_vars):
@@ -47,8 +52,10 @@ def _cpd(name: str, var: Variable, parent_names: list[str], parent_vars: list[Va
     )
 
 
-def template_network(model: KnowledgeModel) -> DiscreteBayesianNetwork:
+def template_network(model: KnowledgeModel) -> "DiscreteBayesianNetwork":
     """The single-cell template: one copy of every variable, kernels as plain links."""
+    from pgmpy.models import DiscreteBayesianNetwork
+
     net = DiscreteBayesianNetwork()
     net.add_nodes_from(model.variables)
     for v in model.variables.values():
@@ -275,7 +282,7 @@ class TiledNetwork:
         return nodes, entries
 
     def to_pgmpy(self, max_cpd_entries: int = MAX_CPD_ENTRIES,
-                 max_total_entries: int = MAX_TOTAL_ENTRIES) -> DiscreteBayesianNetwork:
+                 max_total_entries: int = MAX_TOTAL_ENTRIES) -> "DiscreteBayesianNetwork":
         """Expand this snapshot into an explicit pgmpy network (passes ``check_model()``).
 
         Raises
@@ -325,6 +332,9 @@ class TiledNetwork:
             raise ExpansionTooLarge(
                 f"the expanded {self.rows} x {self.cols} network needs {total:,} CPT entries "
                 f"(limit {max_total_entries:,}); use a smaller grid or the fast engine")
+        from pgmpy.factors.discrete import TabularCPD
+        from pgmpy.models import DiscreteBayesianNetwork
+
         net = DiscreteBayesianNetwork()
         net.add_nodes_from(p[0] for p in plan)
         cpds = []

@@ -15,7 +15,6 @@ import re
 from pathlib import Path
 from typing import Any, Iterable
 
-import networkx as nx
 import numpy as np
 
 from ._yaml import NONDECIMAL_HINT, Node, parse_yaml, read_yaml
@@ -105,6 +104,30 @@ def _number(node: Node) -> float | None:
         return float(node.value)
     except OverflowError:
         return math.inf if node.value > 0 else -math.inf
+
+
+def _topological_order(nodes: list[str], edges: list[tuple[str, str]]) -> list[str] | None:
+    """The nodes parents first, generation by generation (networkx's order); None if there is a cycle.
+
+    Written out so that reading a knowledge file needs no networkx (``geoplan validate`` starts fast).
+    """
+    children: dict[str, list[str]] = {n: [] for n in nodes}
+    indegree = dict.fromkeys(nodes, 0)
+    for u, v in edges:
+        children[u].append(v)
+        indegree[v] += 1
+    generation = [n for n in nodes if indegree[n] == 0]
+    order: list[str] = []
+    while generation:
+        order.extend(generation)
+        following = []
+        for n in generation:
+            for c in children[n]:
+                indegree[c] -= 1
+                if indegree[c] == 0:
+                    following.append(c)
+        generation = following
+    return order if len(order) == len(nodes) else None
 
 
 def _count(n: int, word: str, plural: str = "") -> str:
@@ -261,11 +284,11 @@ class _Checker:
         self.check_structure(headers)
         variables = self.check_tables(headers)
         plates = self.check_densities(plate_nodes, variables, headers)
-        missing = [n for n in self.graph if n not in variables]
+        missing = [n for n in self.order if n not in variables]
         if missing and not self.diags.has_errors:  # pragma: no cover - a checker bug, never the file's
             self.err(root, f"internal error: no table was built for {', '.join(missing)}")
         self.diags.raise_if_errors()
-        order = list(nx.topological_sort(self.graph))
+        order = self.order
         model = KnowledgeModel(domain, {n: variables[n] for n in order}, plates, sensors, self.path)
         if not model.targets:
             self.diags.warning(root.line, root.column, "no variable has role 'target'",
@@ -492,8 +515,7 @@ class _Checker:
         return sensors
 
     def check_structure(self, headers: dict[str, dict[str, Any]]) -> None:
-        g = nx.DiGraph()
-        g.add_nodes_from(headers)
+        edges: list[tuple[str, str]] = []
         for name, h in headers.items():
             h["declared"] = [p for p, _ in h["parents"]]
             kept = []
@@ -501,13 +523,21 @@ class _Checker:
             for parent, pnode in h["parents"]:
                 if self.check_parent(name, h, parent, pnode, headers, seen):
                     kept.append((parent, pnode))
-                    g.add_edge(parent, name)
+                    edges.append((parent, name))
                 else:
                     h["broken"] = True  # its table cannot be checked against the parents
                 seen.add(parent)
             h["parents"] = kept
-        self.check_cycles(g, headers)
-        self.graph = g
+        order = _topological_order(list(headers), edges)
+        if order is None:  # a cycle: networkx finds and reports it (only then is it imported)
+            import networkx as nx
+
+            g = nx.DiGraph()
+            g.add_nodes_from(headers)
+            g.add_edges_from(edges)
+            self.check_cycles(g, headers)
+            order = list(nx.topological_sort(g))
+        self.order: list[str] = order
 
     def check_parent(self, name: str, h: dict[str, Any], parent: str, pnode: Node,
                      headers: dict[str, dict[str, Any]], seen: set[str]) -> bool:
@@ -535,8 +565,10 @@ class _Checker:
             return False
         return True
 
-    def check_cycles(self, g: nx.DiGraph, headers: dict[str, dict[str, Any]]) -> None:
+    def check_cycles(self, g: Any, headers: dict[str, dict[str, Any]]) -> None:
         """Report one cycle per strongly connected group of variables, then break them all."""
+        import networkx as nx
+
         line_of = {n: headers[n]["name_pos"] for n in g}
         groups = [c for c in nx.strongly_connected_components(g) if len(c) > 1]
         for group in sorted(groups, key=lambda c: min(line_of[n] for n in c)):

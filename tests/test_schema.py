@@ -236,7 +236,7 @@ WRONG: dict[str, Callable[[dict[str, Any]], None]] = {
     "one state": _set("variables/B/states", ["low"]),
     "states as one text": _set("variables/B/states", "low, medium, high"),
     "state repeated": _set("variables/B/states", ["low", "low", "high"]),
-    "state with a '#'": _set("variables/B/states", ["low", "#2", "high"]),
+    "state with a tab": _set("variables/B/states", ["low", "a\tb", "high"]),
     "prior as text": _set("variables/L/prior", "uniform"),
     "probability as text": _set("variables/B/cpt/desert/low", "0.6"),
     "probability above 1": _set("variables/B/cpt/desert/low", 1.5),
