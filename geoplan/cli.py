@@ -172,6 +172,18 @@ def _options(pairs: list[str]) -> dict:
     return out
 
 
+def _planner_options(args: argparse.Namespace) -> dict:
+    """The ``--option`` pairs, checked against the planner's declared options before any work."""
+    from geoplan.planners import PlannerError, planner_options
+    from geoplan.planners.options import OptionError, check_options
+
+    options = _options(args.option)
+    try:
+        return check_options(args.planner, planner_options(args.planner), options)
+    except OptionError as exc:
+        raise PlannerError(str(exc)) from None
+
+
 def _mission(path: str):
     from geoplan.mission import load_mission
     from geoplan.sources import resolve_source
@@ -182,13 +194,15 @@ def _mission(path: str):
 def cmd_simulate(args: argparse.Namespace) -> int:
     from geoplan.files import refuse_overwrite, staged_folder
     from geoplan.report import output_names, write_mission_outputs
-    from geoplan.simulate import run_mission
 
     out = Path(args.output)
     figures = _figures(args)
     if out.exists() and not out.is_dir():
         raise GeoplanError(f"{out}: not a folder; give a folder for the mission's outputs")
-    refuse_overwrite([out / name for name in output_names(figures)], args.force, "output")
+    refuse_overwrite([out / name for name in output_names(figures)], args.force, "output")  # before any work
+    from geoplan.simulate import run_mission
+
+    options = _planner_options(args)
     mission = _mission(args.path)
     if args.budget is not None:
         mission = mission.with_budget(args.budget)
@@ -204,7 +218,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     explain = (lambda step, diag: print(f"step {step}:\n{_explain(diag)}", file=sys.stderr)) \
         if args.explain else None
-    result = run_mission(mission, args.planner, args.seed, _options(args.option), progress, explain)
+    result = run_mission(mission, args.planner, args.seed, options, progress, explain)
     if tty:
         print(file=sys.stderr)
     f = result.log["final"]
@@ -262,9 +276,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from geoplan.onboard import plan_step
     from geoplan.rover import apply_motion
 
+    options = _planner_options(args)
     mission = _mission(args.path)
     diagnostics: list[dict] = []
-    action = plan_step(mission, args.state, args.pose, args.planner, args.budget, _options(args.option),
+    action = plan_step(mission, args.state, args.pose, args.planner, args.budget, options,
                        diagnostics if args.explain else None)
     for diag in diagnostics:
         print(_explain(diag), file=sys.stderr)
@@ -303,6 +318,13 @@ def cmd_observe(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_planners(args: argparse.Namespace) -> int:
+    from geoplan._cli_help import planners_listing
+
+    print(planners_listing())
+    return 0
+
+
 def cmd_schema(args: argparse.Namespace) -> int:
     from knowledge.schema import schema_path
 
@@ -319,7 +341,10 @@ _JIT_COMMANDS = frozenset({"simulate", "init", "plan", "observe", "query"})
 def build_parser() -> argparse.ArgumentParser:
     from geoplan import __version__
 
-    p = argparse.ArgumentParser(
+    from geoplan._cli_help import SuggestingParser, planners_epilog
+    from geoplan.planners.options import planner_names
+
+    p = SuggestingParser(
         prog="geoplan",
         description="Autonomous science: validate, draw and query domain knowledge; plan sensing missions.",
     )
@@ -328,8 +353,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
-    def add(name: str, func: Callable[[argparse.Namespace], int], help: str) -> argparse.ArgumentParser:
-        sp = sub.add_parser(name, help=help, description=help)
+    def add(name: str, func: Callable[[argparse.Namespace], int], help: str, epilog: str | None = None
+            ) -> argparse.ArgumentParser:
+        sp = sub.add_parser(name, help=help, description=help, epilog=epilog)
         sp.set_defaults(func=func)
         return sp
 
@@ -370,12 +396,11 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("-o", "--output", required=True, metavar="FILE", help="file to write")
     sp.add_argument("--force", action="store_true", help="replace FILE if it exists")
 
-    from geoplan.planners import available_planners
-
-    planners = available_planners()
-    sp = add("simulate", cmd_simulate, "run a simulated mission; write its log and figures")
+    planners = planner_names()  # read from the metadata: nothing imported
+    planner_help = f"planner: {', '.join(planners)} (default greedy)"
+    sp = add("simulate", cmd_simulate, "run a simulated mission; write its log and figures", planners_epilog())
     sp.add_argument("path", metavar="PATH", help="domain pack (with mission.yaml), mission file or pack name")
-    sp.add_argument("--planner", "-p", default="greedy", choices=planners, help="planner (default greedy)")
+    sp.add_argument("--planner", "-p", default="greedy", metavar="NAME", help=planner_help)
     sp.add_argument("--budget", "-b", type=_budget, help="sensing budget (default: the mission file's)")
     sp.add_argument("--seed", "-s", type=int, default=0, help="seed of the world, sensors and planner")
     sp.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
@@ -398,12 +423,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--seed", type=int, default=0, help="seed of the planner's randomness")
     sp.add_argument("--budget", type=_budget, help="sensing budget (default: the mission file's)")
 
-    sp = add("plan", cmd_plan, "print the next action from a saved state")
+    sp = add("plan", cmd_plan, "print the next action from a saved state", planners_epilog())
     sp.add_argument("path", metavar="PATH", help="domain pack or mission file")
     sp.add_argument("--state", "--belief", dest="state", required=True, metavar="FILE", help="state file")
     sp.add_argument("--pose", type=_pose, required=True, metavar="X,Y,HEADING", help="where the rover is")
     sp.add_argument("--budget", type=_budget, help="remaining budget (default: the state's)")
-    sp.add_argument("--planner", "-p", default="greedy", choices=planners)
+    sp.add_argument("--planner", "-p", default="greedy", metavar="NAME", help=planner_help)
     sp.add_argument("--option", action="append", default=[], metavar="NAME=VALUE", help="planner option")
     sp.add_argument("--json", action="store_true", help="print the action as JSON")
     sp.add_argument("--explain", action="store_true",
@@ -415,6 +440,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--pose", type=_pose, required=True, metavar="X,Y,HEADING", help="the pose before the action")
     sp.add_argument("--action", required=True, metavar="NAME", help="the action taken, as 'plan' printed it")
     sp.add_argument("--reading", metavar="FILE", help="the observation as JSON (none for a move without reading)")
+
+    sp = add("planners", cmd_planners, "list the planners and the options each takes (types, ranges, defaults)")
 
     sp = add("schema", cmd_schema, "print the JSON Schema of knowledge files (for editors)")
     sp.add_argument("--path", action="store_true", help="print where the schema file is instead")

@@ -174,11 +174,11 @@ def test_make_planner(small: Mission) -> None:
 
 def test_make_planner_errors(small: Mission, mars_pack: Path) -> None:
     rng = np.random.default_rng(0)
-    with pytest.raises(PlannerError, match=r"unknown planner 'gredy' \(available: .*greedy"):
+    with pytest.raises(PlannerError, match=r"unknown planner 'gredy'; did you mean 'greedy'\? \(available: .*greedy"):
         make_planner("gredy", small, rng)
-    with pytest.raises(PlannerError, match="does not take these options"):
+    with pytest.raises(PlannerError, match=r"'random' does not take the option 'samples' \(it takes no options\)"):
         make_planner("random", small, rng, samples=3)
-    with pytest.raises(PlannerError, match="at least 1 sample"):
+    with pytest.raises(PlannerError, match=r"option samples=0 of planner 'greedy' is out of range; expected integer >= 1"):
         make_planner("greedy", small, rng, samples=0)
     from dataclasses import replace
 

@@ -23,11 +23,11 @@ from ..rover import Action, Pose, action_mask
 from ..sensors import Observation, RoverMap
 
 __all__ = ["Planner", "MissionState", "PlannerError", "register_planner", "available_planners", "make_planner",
-           "ENTRY_POINT_GROUP"]
+           "ENTRY_POINT_GROUP", "planner_options"]
 
 log = logging.getLogger(__name__)
 
-ENTRY_POINT_GROUP = "geoplan.planners"
+from .options import BUILTIN_OPTIONS, ENTRY_POINT_GROUP, Option, OptionError, check_options  # noqa: E402
 
 
 class PlannerError(GeoplanError, ValueError):
@@ -104,12 +104,44 @@ def available_planners() -> list[str]:
     return sorted(_registry())
 
 
-def make_planner(name: str, mission: Mission, rng: np.random.Generator, **options: Any) -> Planner:
-    """Build the planner ``name`` for ``mission``, its randomness from ``rng``."""
+def planner_options(name: str) -> tuple[Option, ...] | None:
+    """The options planner ``name`` declares (None: a plug-in that declares none)."""
     reg = _registry()
     if name not in reg:
-        raise PlannerError(f"unknown planner '{name}' (available: {', '.join(sorted(reg))})")
+        raise _unknown_planner(name, reg)
+    declared = getattr(reg[name], "OPTIONS", None)
+    if declared is None and name in _BUILTIN:
+        declared = BUILTIN_OPTIONS.get(name)
+    return None if declared is None else tuple(declared)
+
+
+def _unknown_planner(name: str, reg: dict[str, Factory]) -> PlannerError:
+    import difflib
+
+    close = difflib.get_close_matches(name, list(reg), n=1)
+    return PlannerError(f"unknown planner '{name}'" + (f"; did you mean '{close[0]}'?" if close else "")
+                        + f" (available: {', '.join(sorted(reg))})")
+
+
+def make_planner(name: str, mission: Mission, rng: np.random.Generator, **options: Any) -> Planner:
+    """Build the planner ``name`` for ``mission``, its randomness from ``rng``.
+
+    The options are checked against the planner's declaration first (:func:`planner_options`);
+    an error inside the planner's constructor is then the planner's own and is not disguised.
+    """
+    reg = _registry()
+    if name not in reg:
+        raise _unknown_planner(name, reg)
+    declared = planner_options(name)
     try:
-        return reg[name](mission, rng, **options)
+        checked = check_options(name, declared, options)
+    except OptionError as exc:
+        raise PlannerError(str(exc)) from None
+    if declared is not None:
+        return reg[name](mission, rng, **checked)
+    try:  # a plug-in that declares no options: a wrong keyword is the likely TypeError
+        return reg[name](mission, rng, **checked)
     except TypeError as exc:
-        raise PlannerError(f"planner '{name}' does not take these options: {exc}") from None
+        if "unexpected keyword argument" not in str(exc):
+            raise
+        raise PlannerError(f"planner '{name}' does not take these options: {exc} (it declares no OPTIONS)") from None
