@@ -8,7 +8,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["pack_path", "available"]
+__all__ = ["pack_path", "available", "packs"]
+
+
+def packs() -> dict[str, Path]:
+    """The built-in packs by name: the provider of the entry-point group ``knowledge.packs``."""
+    return {name: Path(__file__).parent / name for name in available()}
 
 
 def available() -> list[str]:

@@ -50,6 +50,11 @@ class Mission:
     description: str = ""
     source: str = ""
 
+    def __repr__(self) -> str:
+        sensors = ", ".join(f"{n} (cost {s.cost:g})" for n, s in self.sensors.items())
+        return (f"<Mission {self.name!r}: {self.rows} x {self.cols} cells of {self.subgrid} x {self.subgrid}, "
+                f"knowledge {self.model.name!r}, budget {self.budget:g}, sensors {sensors or 'none'}>")
+
     @cached_property
     def actions(self) -> list[Action]:
         """The planners' action set: every motion with every sensor, motions first."""
@@ -69,7 +74,10 @@ class Mission:
 
 
 def resolve_mission_path(path: str | Path) -> Path:
-    p = Path(path)
+    """The mission file of ``path``: the file, ``mission.yaml`` in a folder, or that of a pack by name."""
+    from knowledge.packs import resolve_source_path
+
+    p = resolve_source_path(path)
     if p.is_dir():
         if (p / "mission.yaml").is_file():
             return p / "mission.yaml"
@@ -289,7 +297,7 @@ class _MissionChecker:
 
 
 def load_mission(path: str | Path) -> Mission:
-    """Load and validate a mission file or a domain-pack folder's ``mission.yaml``."""
+    """Load and validate a mission file, a domain-pack folder's ``mission.yaml`` or a pack by name."""
     p = resolve_mission_path(path)
     root = read_yaml(p)
     return _MissionChecker(str(p)).run(root, p.parent)

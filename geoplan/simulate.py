@@ -38,6 +38,26 @@ class MissionResult:
     #: the target marginals after each step, shape (rows * cols, K) each; the first is the prior
     history: list[np.ndarray] = field(default_factory=list)
 
+    def _final(self) -> dict[str, Any]:
+        return dict(self.log.get("final", {}))
+
+    def __repr__(self) -> str:
+        f = self._final()
+        nan = float("nan")
+        return (f"<MissionResult {self.log.get('planner', '?')!r}: {f.get('steps', len(self.path))} steps, "
+                f"information gain {f.get('information_gain', nan):.3f} bits, accuracy {f.get('accuracy', nan):.2f} "
+                f"(uniform {f.get('uniform_accuracy', nan):.2f}), budget spent {f.get('budget_spent', nan):g}>")
+
+    def _repr_html_(self) -> str:
+        """The final metrics as a table, for notebooks."""
+        from html import escape
+
+        def shown(v: Any) -> str:
+            return escape(f"{v:.6g}" if isinstance(v, float) else str(v))
+
+        rows = "".join(f"<tr><td>{escape(str(k))}</td><td>{shown(v)}</td></tr>" for k, v in self._final().items())
+        return f"<p>{escape(repr(self))}</p><table><tr><th>metric</th><th>value</th></tr>{rows}</table>"
+
 
 def mission_rngs(seed: int) -> dict[str, np.random.Generator]:
     """Independent generators for the world, the start pose, the sensors and the planner."""

@@ -17,6 +17,7 @@ import numpy as np
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # pragma: no cover - pgmpy is imported where a network is built (it is slow to import)
+    import pandas as pd
     from pgmpy.factors.discrete import TabularCPD
     from pgmpy.models import DiscreteBayesianNetwork
 
@@ -127,6 +128,63 @@ class TiledNetwork:
     def __post_init__(self) -> None:
         if not (isinstance(self.rows, int) and isinstance(self.cols, int)) or self.rows < 1 or self.cols < 1:
             raise KnowledgeError(f"a grid needs at least 1 x 1 cells, got {self.rows} x {self.cols}")
+
+    def __repr__(self) -> str:
+        n_inst = sum(self.instances.values())
+        nodes, entries = self.expansion_size()
+        return (f"<TiledNetwork {self.model.name!r} on {self.rows} x {self.cols} cells: {nodes:,} nodes, "
+                f"{entries:,} CPT entries, {n_inst} instance(s), {len(self.surveys)} surveyed cell(s)>")
+
+    def query(self, targets: str | list[str], evidence: dict[str, str] | None = None) -> "pd.DataFrame":
+        """Exact posteriors of ``targets`` given ``evidence``, labelled: a pandas DataFrame.
+
+        The index is (node, state), the column ``probability``.  Node names are those of the
+        tiling (``L[0,1]``, ``R[2,3,#0]``); the network is expanded (its size checked first).
+
+        >>> import knowledge
+        >>> grid = knowledge.load("mars").tile(1, 2)
+        >>> grid.query("L[0,1]", {"U[0,0]": "high"}).round(3)  # doctest: +NORMALIZE_WHITESPACE
+                         probability
+        node   state
+        L[0,1] desert          0.297
+               riverbed        0.393
+               crater          0.310
+        """
+        import warnings
+
+        import pandas as pd
+
+        with warnings.catch_warnings():  # pgmpy announces deprecations of modules not used here
+            warnings.simplefilter("ignore", FutureWarning)
+            from pgmpy.inference import VariableElimination
+
+        names = [targets] if isinstance(targets, str) else list(targets)
+        given = dict(evidence or {})
+        net = self.to_pgmpy()
+        for name in [*names, *given]:
+            if name not in net:
+                raise KnowledgeError(f"'{name}' is not a node of this {self.rows} x {self.cols} tiling "
+                                     "(nodes are named like 'L[0,1]')")
+        for name, state in given.items():
+            states = [str(s) for s in net.get_cpds(name).state_names[name]]
+            if state not in states:
+                raise KnowledgeError(f"'{name}' has no state '{state}' (states: {', '.join(states)})")
+        ve = VariableElimination(net)
+        index, values = [], []
+        for t in names:
+            if t in given:
+                raise KnowledgeError(f"'{t}' is both a target and evidence")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                f = ve.query([t], evidence=given, show_progress=False)
+            if not (np.isfinite(f.values).all() and f.values.sum() > 0):
+                raise KnowledgeError("the evidence has probability zero: "
+                                     + ", ".join(f"{k}={v}" for k, v in given.items()))
+            for s, p in zip(f.state_names[t], f.values):
+                index.append((t, str(s)))
+                values.append(float(p))
+        return pd.DataFrame({"probability": values},
+                            index=pd.MultiIndex.from_tuples(index, names=["node", "state"]))
 
     # -- structure -----------------------------------------------------------------------
     @property

@@ -148,6 +148,28 @@ class KnowledgeModel:
     source: str = ""
 
     # -- views ---------------------------------------------------------------------------
+    def __repr__(self) -> str:
+        plates = [p for p in self.plates if p != CELL]
+        return (f"<KnowledgeModel {self.domain.name!r} v{self.domain.version}: {len(self.variables)} variables "
+                f"(targets {', '.join(self.targets) or 'none'}), plates {', '.join(plates) or 'none'}, "
+                f"{len(self.sensors)} sensor(s)>")
+
+    def _repr_html_(self) -> str:
+        """A table of the variables, for notebooks."""
+        from html import escape
+
+        def kernel(v: Variable) -> str:
+            k = v.kernel
+            return "" if k is None else escape(f"on {k.parent}, sigma {k.sigma:g}, radius {k.radius}")
+
+        rows = "".join(
+            f"<tr><td>{escape(v.name)}</td><td>{escape(v.role)}</td><td>{escape(v.plate)}</td>"
+            f"<td>{escape(', '.join(v.states))}</td><td>{escape(', '.join(v.parents))}</td><td>{kernel(v)}</td></tr>"
+            for v in self.variables.values())
+        return (f"<p><b>{escape(self.domain.name)}</b> v{escape(str(self.domain.version))}</p><table>"
+                "<tr><th>variable</th><th>role</th><th>plate</th><th>states</th><th>parents</th><th>kernel</th></tr>"
+                f"{rows}</table>")
+
     @property
     def name(self) -> str:
         return self.domain.name

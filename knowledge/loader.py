@@ -46,8 +46,11 @@ _READING_KEYS = ("measures", "description", "states", "cpt")
 
 
 def resolve_path(path: str | Path) -> Path:
-    """The knowledge file of ``path``: the file itself, or ``knowledge.yaml`` in a folder."""
-    p = Path(path)
+    """The knowledge file of ``path``: the file itself, ``knowledge.yaml`` in a folder, or that of
+    the domain pack ``path`` names (:mod:`knowledge.packs`)."""
+    from .packs import resolve_source_path
+
+    p = resolve_source_path(path)
     if p.is_dir():
         for name in ("knowledge.yaml", "knowledge.yml"):
             if (p / name).is_file():
@@ -59,7 +62,7 @@ def resolve_path(path: str | Path) -> Path:
 
 
 def load(path: str | Path) -> KnowledgeModel:
-    """Load and validate a knowledge file or domain-pack folder.
+    """Load and validate a knowledge file, a domain-pack folder or a pack by name (``"mars"``).
 
     Raises
     ------
