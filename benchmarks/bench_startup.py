@@ -61,7 +61,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     py = sys.executable
-    geoplan = [py, "-m", "geoplan.cli"]
+    geoplan = [py, "-m", "geoplan"]
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         bomb = _alias_bomb(folder)

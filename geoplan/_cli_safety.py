@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from types import FrameType
 from typing import Callable, Iterator
 
-__all__ = ["interrupt_guard", "quiet_broken_pipe", "INTERRUPTED", "BROKEN_PIPE"]
+__all__ = ["interrupt_guard", "quiet_broken_pipe", "console", "INTERRUPTED", "BROKEN_PIPE"]
 
 #: exit status after Ctrl-C (128 + SIGINT)
 INTERRUPTED = 130
@@ -74,3 +74,18 @@ def quiet_broken_pipe(run: Callable[[], int]) -> int:
         except (OSError, ValueError, AttributeError):  # a captured stdout has no file descriptor
             pass
         return BROKEN_PIPE
+
+
+def console() -> None:  # pragma: no cover - runs as the command
+    """The ``geoplan`` command: Ctrl-C is handled before anything else is imported.
+
+    The console script and ``python -m geoplan`` start here, so that an interrupt while the
+    command line itself is being imported also ends in one line and status 130.
+    """
+    previous = signal.signal(signal.SIGINT, _on_interrupt)
+    try:
+        from geoplan.cli import main
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    with interrupt_guard():
+        sys.exit(main())

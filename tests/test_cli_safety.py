@@ -150,7 +150,7 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path: Path) -> N
 
 # -- Ctrl-C at several moments, in a subprocess ----------------------------------------------------------
 def _geoplan(*args: str, env: dict[str, str] | None = None, **kw: object) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "geoplan.cli", *args], cwd=REPO, env=env,
+    return subprocess.Popen([sys.executable, "-m", "geoplan", *args], cwd=REPO, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)  # type: ignore[call-overload]
 
 
@@ -213,7 +213,7 @@ def test_ctrl_c_keeps_what_was_there(mars_pack: Path, tmp_path: Path) -> None:
 
 def test_closed_pipe_ends_quietly(mars_pack: Path, tmp_path: Path) -> None:
     out_dir = tmp_path / "out"
-    cmd = (f"{sys.executable} -m geoplan.cli simulate {_small_mission(mars_pack, tmp_path, budget=3)} "
+    cmd = (f"{sys.executable} -m geoplan simulate {_small_mission(mars_pack, tmp_path, budget=3)} "
            f"-q -o {out_dir} --figures truth | head -1")
     done = subprocess.run(["bash", "-c", cmd], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert done.stdout.startswith("greedy: information gain"), done.stderr

@@ -35,4 +35,5 @@ def test_all_names_resolve(module: str) -> None:
 
 
 def test_the_console_script_is_the_cli() -> None:
-    assert CONFIG["project"]["scripts"]["geoplan"] == "geoplan.cli:main"
+    # the command starts in geoplan._cli_safety, which handles Ctrl-C before importing geoplan.cli
+    assert CONFIG["project"]["scripts"]["geoplan"] == "geoplan._cli_safety:console"
