@@ -30,9 +30,12 @@ BROKEN_PIPE = 141
 
 
 def _on_interrupt(signum: int, frame: FrameType | None) -> None:  # pragma: no cover - runs in a subprocess
-    from geoplan.files import remove_pending
-
-    remove_pending()
+    # import nothing here: the interrupt may come while a module is half imported; if
+    # geoplan.files is not loaded yet, nothing can be pending
+    files = sys.modules.get("geoplan.files")
+    remove = getattr(files, "remove_pending", None)
+    if remove is not None:
+        remove()
     try:
         sys.stdout.flush()
     except Exception:  # noqa: BLE001 - a broken or reentrant stdout must not stop the exit

@@ -153,8 +153,16 @@ def _fail(path: str | Path, message: str) -> KnowledgeError:
     return KnowledgeError(message, str(path))
 
 
+_NUMPY_SCALAR = re.compile(r"\bnp\.(?:float|int|uint|bool|str)_?(?:\d+)?\(([^()]*)\)")
+
+
 def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split()) or type(exc).__name__
+    """A library's error in one line, numpy scalars shown as numbers (``np.float64(0.5)`` -> ``0.5``).
+
+    >>> _one_line(ValueError("values [np.float64(0.0), np.float64(1.5)]\\n bad"))
+    'values [0.0, 1.5] bad'
+    """
+    text = _NUMPY_SCALAR.sub(r"\1", " ".join(str(exc).split())) or type(exc).__name__
     return text if len(text) <= 160 else text[:157] + "..."
 
 

@@ -149,8 +149,9 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path: Path) -> N
 
 
 # -- Ctrl-C at several moments, in a subprocess ----------------------------------------------------------
-def _geoplan(*args: str, env: dict[str, str] | None = None, **kw: object) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "geoplan", *args], cwd=REPO, env=env,
+def _geoplan(*args: str, env: dict[str, str] | None = None, python: tuple[str, ...] = (),
+             **kw: object) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, *python, "-m", "geoplan", *args], cwd=REPO, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)  # type: ignore[call-overload]
 
 
@@ -184,7 +185,8 @@ def _check_interrupted(status: int, err: str, out_dir: Path) -> None:
 
 
 @pytest.mark.parametrize("moment,marker,delay", [
-    ("while importing", None, 0.3),
+    # python -X importtime announces each module imported: interrupt amid geoplan's own imports
+    ("while importing", "knowledge.errors", 0.0),
     ("while the kernels compile", "compiling the numba kernels", 0.5),
     ("during the mission", "step   2", 0.0),
     ("while the figures are drawn", "drawing", 0.2),
@@ -195,7 +197,8 @@ def test_ctrl_c_leaves_complete_files_or_none(moment: str, marker: str | None, d
     if moment == "while the kernels compile":
         env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba-cache")  # cold: the kernels compile
     out_dir = tmp_path / "run" / "out"
-    proc = _geoplan("simulate", str(_small_mission(mars_pack, tmp_path, budget=12)), "-o", str(out_dir), env=env)
+    proc = _geoplan("simulate", str(_small_mission(mars_pack, tmp_path, budget=12)), "-o", str(out_dir), env=env,
+                    python=("-X", "importtime") if moment == "while importing" else ())
     out, err = _interrupt_when(proc, marker, delay)
     _check_interrupted(proc.returncode, err, out_dir)
     assert not out_dir.exists()  # every moment here is before the outputs are moved into place
