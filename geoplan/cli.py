@@ -200,6 +200,20 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise GeoplanError(f"{out}: not a folder; give a folder for the mission's outputs")
     refuse_overwrite([out / name for name in output_names(figures)], args.force, "output")  # before any work
+    with _compile_notice(args):
+        return _simulate(args, out, figures)
+
+
+def _compile_notice(args: argparse.Namespace):
+    """Within the block, numba's compilations are announced (:mod:`geoplan._progress`)."""
+    from geoplan._progress import compile_notice
+
+    return compile_notice(quiet=bool(getattr(args, "quiet", False)))
+
+
+def _simulate(args: argparse.Namespace, out: Path, figures: list[str]) -> int:
+    from geoplan.files import staged_folder
+    from geoplan.report import write_mission_outputs
     from geoplan.simulate import run_mission
 
     options = _planner_options(args)
@@ -262,11 +276,13 @@ def _did_you_mean(word: str, choices: Sequence[str]) -> str:
 
 def cmd_init(args: argparse.Namespace) -> int:
     from geoplan.files import refuse_overwrite
+
+    refuse_overwrite([args.state], args.force, "state file")  # before importing the engine
     from geoplan.onboard import init_state
 
-    refuse_overwrite([args.state], args.force, "state file")
     mission = _mission(args.path)
-    state = init_state(mission, args.state, seed=args.seed, budget=args.budget)
+    with _compile_notice(args):
+        state = init_state(mission, args.state, seed=args.seed, budget=args.budget)
     print(f"wrote {args.state}: mission {mission.name}, budget {state.budget:g}, "
           f"entropy {state.initial_entropy:.3f} bits")
     return 0
@@ -334,7 +350,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 
 #: the commands that run numba kernels (a first run compiles them)
-_JIT_COMMANDS = frozenset({"simulate", "init", "plan", "observe", "query"})
+_JIT_COMMANDS = frozenset({"plan", "observe", "query"})  # simulate and init: after their refusals
 
 
 # -- the parser --------------------------------------------------------------------------
