@@ -160,6 +160,9 @@ class TiledNetwork:
 
         names = [targets] if isinstance(targets, str) else list(targets)
         given = dict(evidence or {})
+        for t in names:
+            if t in given:
+                raise KnowledgeError(f"'{t}' is both a target and evidence")
         net = self.to_pgmpy()
         for name in [*names, *given]:
             if name not in net:
@@ -172,8 +175,6 @@ class TiledNetwork:
         ve = VariableElimination(net)
         index, values = [], []
         for t in names:
-            if t in given:
-                raise KnowledgeError(f"'{t}' is both a target and evidence")
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 f = ve.query([t], evidence=given, show_progress=False)

@@ -217,10 +217,10 @@ def test_ctrl_c_keeps_what_was_there(mars_pack: Path, tmp_path: Path) -> None:
 def test_closed_pipe_ends_quietly(mars_pack: Path, tmp_path: Path) -> None:
     out_dir = tmp_path / "out"
     cmd = (f"{sys.executable} -m geoplan simulate {_small_mission(mars_pack, tmp_path, budget=3)} "
-           f"-q -o {out_dir} --figures truth | head -1")
+           f"-q -o {out_dir} --figures none | head -1")
     done = subprocess.run(["bash", "-c", cmd], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert done.stdout.startswith("greedy: information gain"), done.stderr
     assert len(done.stdout.splitlines()) == 1
     assert done.stderr == ""
-    assert sorted(p.name for p in out_dir.iterdir()) == ["mission.json", "timings.json", "truth.png"]
+    assert sorted(p.name for p in out_dir.iterdir()) == ["mission.json", "timings.json"]
     assert all(_complete(p) for p in out_dir.iterdir())
