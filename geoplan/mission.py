@@ -67,6 +67,11 @@ class Mission:
     #: warnings found while validating the file (each a Diagnostic naming its line)
     warnings: list[Diagnostic] = field(default_factory=list, compare=False, repr=False)
 
+    def __repr__(self) -> str:
+        sensors = ", ".join(f"{n} (cost {s.cost:g})" for n, s in self.sensors.items())
+        return (f"<Mission {self.name!r}: {self.rows} x {self.cols} cells of {self.subgrid} x {self.subgrid}, "
+                f"knowledge {self.model.name!r}, budget {self.budget:g}, sensors {sensors or 'none'}>")
+
     @cached_property
     def actions(self) -> list[Action]:
         """The planners' action set: every motion with every sensor, motions first."""
@@ -87,8 +92,10 @@ class Mission:
 
 
 def resolve_mission_path(path: str | Path) -> Path:
-    """The mission file of ``path``: the file itself, or ``mission.yaml`` in a folder."""
-    p = Path(path)
+    """The mission file of ``path``: the file, ``mission.yaml`` in a folder, or that of a pack by name."""
+    from knowledge.packs import resolve_source_path
+
+    p = resolve_source_path(path)
     if p.is_dir():
         if (p / "mission.yaml").is_file():
             return p / "mission.yaml"
@@ -488,7 +495,7 @@ def _blind_headings(fp: Footprint, sub: int) -> list[int]:
 
 
 def load_mission(path: str | Path) -> Mission:
-    """Load and validate a mission file or a domain-pack folder's ``mission.yaml``.
+    """Load and validate a mission file, a domain-pack folder's ``mission.yaml`` or a pack by name.
 
     Raises
     ------

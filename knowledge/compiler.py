@@ -14,8 +14,12 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from pgmpy.factors.discrete import TabularCPD
-from pgmpy.models import DiscreteBayesianNetwork
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # pragma: no cover - pgmpy is imported where a network is built (it is slow to import)
+    import pandas as pd
+    from pgmpy.factors.discrete import TabularCPD
+    from pgmpy.models import DiscreteBayesianNetwork
 
 from .errors import ExpansionTooLarge, KnowledgeError
 from .language import CELL, KnowledgeModel, Variable
@@ -33,8 +37,10 @@ _LOG_TINY = math.log(1e-250)
 
 
 def _cpd(name: str, var: Variable, parent_names: list[str], parent_vars: list[Variable],
-         values: np.ndarray) -> TabularCPD:
+         values: np.ndarray) -> "TabularCPD":
     """A TabularCPD from a table of shape (K, K_parent_1, ..., K_parent_n)."""
+    from pgmpy.factors.discrete import TabularCPD
+
     card = var.card
     state_names = {name: list(var.states)}
     for pn, pv in zip(parent_names, parent_vars):
@@ -47,8 +53,10 @@ def _cpd(name: str, var: Variable, parent_names: list[str], parent_vars: list[Va
     )
 
 
-def template_network(model: KnowledgeModel) -> DiscreteBayesianNetwork:
+def template_network(model: KnowledgeModel) -> "DiscreteBayesianNetwork":
     """The single-cell template: one copy of every variable, kernels as plain links."""
+    from pgmpy.models import DiscreteBayesianNetwork
+
     net = DiscreteBayesianNetwork()
     net.add_nodes_from(model.variables)
     for v in model.variables.values():
@@ -90,6 +98,15 @@ def expand_kernel_table(table: np.ndarray, axis: int, weights: np.ndarray) -> np
     return out
 
 
+def _bytes(n: float) -> str:
+    """A number of bytes for people: '3.2 GB'."""
+    for unit in ("bytes", "kB", "MB", "GB", "TB"):
+        if n < 1000 or unit == "TB":
+            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
+        n /= 1000
+    return f"{n:.1f} TB"  # pragma: no cover
+
+
 @dataclass
 class TiledNetwork:
     """The template tiled over a ``rows`` x ``cols`` grid, with instances added at run time.
@@ -112,6 +129,64 @@ class TiledNetwork:
         if not (isinstance(self.rows, int) and isinstance(self.cols, int)) or self.rows < 1 or self.cols < 1:
             raise KnowledgeError(f"a grid needs at least 1 x 1 cells, got {self.rows} x {self.cols}")
 
+    def __repr__(self) -> str:
+        n_inst = sum(self.instances.values())
+        nodes, entries = self.expansion_size()
+        return (f"<TiledNetwork {self.model.name!r} on {self.rows} x {self.cols} cells: {nodes:,} nodes, "
+                f"{entries:,} CPT entries, {n_inst} instance(s), {len(self.surveys)} surveyed cell(s)>")
+
+    def query(self, targets: str | list[str], evidence: dict[str, str] | None = None) -> "pd.DataFrame":
+        """Exact posteriors of ``targets`` given ``evidence``, labelled: a pandas DataFrame.
+
+        The index is (node, state), the column ``probability``.  Node names are those of the
+        tiling (``L[0,1]``, ``R[2,3,#0]``); the network is expanded (its size checked first).
+
+        >>> import knowledge
+        >>> grid = knowledge.load("mars").tile(1, 2)
+        >>> grid.query("L[0,1]", {"U[0,0]": "high"}).round(3)  # doctest: +NORMALIZE_WHITESPACE
+                         probability
+        node   state
+        L[0,1] desert          0.297
+               riverbed        0.393
+               crater          0.310
+        """
+        import warnings
+
+        import pandas as pd
+
+        with warnings.catch_warnings():  # pgmpy announces deprecations of modules not used here
+            warnings.simplefilter("ignore", FutureWarning)
+            from pgmpy.inference import VariableElimination
+
+        names = [targets] if isinstance(targets, str) else list(targets)
+        given = dict(evidence or {})
+        for t in names:
+            if t in given:
+                raise KnowledgeError(f"'{t}' is both a target and evidence")
+        net = self.to_pgmpy()
+        for name in [*names, *given]:
+            if name not in net:
+                raise KnowledgeError(f"'{name}' is not a node of this {self.rows} x {self.cols} tiling "
+                                     "(nodes are named like 'L[0,1]')")
+        for name, state in given.items():
+            states = [str(s) for s in net.get_cpds(name).state_names[name]]
+            if state not in states:
+                raise KnowledgeError(f"'{name}' has no state '{state}' (states: {', '.join(states)})")
+        ve = VariableElimination(net)
+        index, values = [], []
+        for t in names:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                f = ve.query([t], evidence=given, show_progress=False)
+            if not (np.isfinite(f.values).all() and f.values.sum() > 0):
+                raise KnowledgeError("the evidence has probability zero: "
+                                     + ", ".join(f"{k}={v}" for k, v in given.items()))
+            for s, p in zip(f.state_names[t], f.values):
+                index.append((t, str(s)))
+                values.append(float(p))
+        return pd.DataFrame({"probability": values},
+                            index=pd.MultiIndex.from_tuples(index, names=["node", "state"]))
+
     # -- structure -----------------------------------------------------------------------
     @property
     def cells(self) -> list[tuple[int, int]]:
@@ -120,7 +195,7 @@ class TiledNetwork:
     def _check_cell(self, cell: tuple[int, int]) -> tuple[int, int]:
         r, c = int(cell[0]), int(cell[1])
         if not (0 <= r < self.rows and 0 <= c < self.cols):
-            raise KnowledgeError(f"cell {cell} is outside the {self.rows} x {self.cols} grid")
+            raise KnowledgeError(f"cell ({r}, {c}) (row, column) is outside the {self.rows} x {self.cols} grid")
         return r, c
 
     def repeatable(self, variable: str) -> bool:
@@ -210,8 +285,63 @@ class TiledNetwork:
         return out
 
     # -- expansion -----------------------------------------------------------------------
+    def expansion_size(self) -> tuple[int, int]:
+        """``(nodes, cpt_entries)`` of :meth:`to_pgmpy`, counted without building anything.
+
+        Linear in the variables and the instances added, not in the cells: kernel windows are
+        grouped by their size, so that a 2000 x 2000 grid is counted in a few thousand steps.
+        """
+        model = self.model
+
+        def width(i: int, length: int, r: int) -> int:
+            return min(r, i) + min(r, length - 1 - i) + 1
+
+        def factors(v: Variable) -> tuple[int, int]:
+            """(entries besides the kernel parent, states of the kernel parent)."""
+            other, kernel_card = v.card, 1
+            for p in v.parents:
+                pv = model.variables[p]
+                if v.kernel is not None and p == v.kernel.parent:
+                    kernel_card = pv.card
+                else:
+                    other *= pv.card
+            return other, kernel_card
+
+        def size_at(v: Variable, cell: tuple[int, int]) -> int:
+            other, kc = factors(v)
+            if v.kernel is None:
+                return other
+            r = v.kernel.radius
+            return other * kc ** (width(cell[0], self.rows, r) * width(cell[1], self.cols, r))
+
+        nodes = entries = 0
+        for v in model.variables.values():
+            if v.plate != CELL:
+                for (plate, cell), n in self.instances.items():
+                    if plate == v.plate:
+                        nodes += n
+                        entries += n * size_at(v, cell)
+                continue
+            nodes += self.rows * self.cols
+            other, kc = factors(v)
+            if v.kernel is None:
+                entries += self.rows * self.cols * other
+                continue
+            r = v.kernel.radius
+            row_w: dict[int, int] = {}
+            col_w: dict[int, int] = {}
+            for i in range(self.rows):  # rows + cols steps, not rows x cols
+                row_w[width(i, self.rows, r)] = row_w.get(width(i, self.rows, r), 0) + 1
+            for j in range(self.cols):
+                col_w[width(j, self.cols, r)] = col_w.get(width(j, self.cols, r), 0) + 1
+            entries += sum(nr * nc * other * kc ** (wr * wc) for wr, nr in row_w.items() for wc, nc in col_w.items())
+        for (var, cell, _), n in self.readings.items():
+            nodes += n - 1
+            entries += (n - 1) * size_at(model.variables[var], cell)
+        return nodes, entries
+
     def to_pgmpy(self, max_cpd_entries: int = MAX_CPD_ENTRIES,
-                 max_total_entries: int = MAX_TOTAL_ENTRIES) -> DiscreteBayesianNetwork:
+                 max_total_entries: int = MAX_TOTAL_ENTRIES) -> "DiscreteBayesianNetwork":
         """Expand this snapshot into an explicit pgmpy network (passes ``check_model()``).
 
         Raises
@@ -220,6 +350,12 @@ class TiledNetwork:
             When one CPT or the whole network would exceed the given sizes.
         """
         model = self.model
+        n_nodes, estimate = self.expansion_size()  # counted first, so a huge grid is refused at once
+        if estimate > max_total_entries and n_nodes > 100_000:  # a small one: its largest CPT is named below
+            raise ExpansionTooLarge(
+                f"the expanded {self.rows} x {self.cols} network needs {estimate:,} CPT entries in {n_nodes:,} "
+                f"nodes (about {_bytes(8 * estimate)}; limit {max_total_entries:,} entries); use a smaller "
+                "grid (a window around the cells you ask about), or the online engine")
         plan = []
         total = 0
         for name, var, cell, inst, _ in self.copies():
@@ -255,6 +391,9 @@ class TiledNetwork:
             raise ExpansionTooLarge(
                 f"the expanded {self.rows} x {self.cols} network needs {total:,} CPT entries "
                 f"(limit {max_total_entries:,}); use a smaller grid or the fast engine")
+        from pgmpy.factors.discrete import TabularCPD
+        from pgmpy.models import DiscreteBayesianNetwork
+
         net = DiscreteBayesianNetwork()
         net.add_nodes_from(p[0] for p in plan)
         cpds = []

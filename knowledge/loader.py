@@ -15,10 +15,9 @@ import re
 from pathlib import Path
 from typing import Any, Iterable
 
-import networkx as nx
 import numpy as np
 
-from ._yaml import Node, parse_yaml, read_yaml
+from ._yaml import NONDECIMAL_HINT, Node, parse_yaml, read_yaml
 from .errors import Diagnostic, Diagnostics, KnowledgeError
 from .language import CELL, ROLES, Density, Domain, Kernel, KnowledgeModel, Plate, Sensor, Variable
 
@@ -27,13 +26,15 @@ __all__ = ["load", "loads", "validate", "resolve_path", "SUM_TOLERANCE", "MAX_RA
 #: How far a distribution may sum away from 1.
 SUM_TOLERANCE = 1e-6
 #: Largest kernel radius accepted (cells).
+#: the smallest kernel sigma, in cells (smaller spreads underflow: use radius 0)
+MIN_SIGMA = 1e-3
 MAX_RADIUS = 10
 FORMAT_VERSION = 1
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
-#: State names are freer (imported networks use e.g. '0-5' or '>100'): no spaces at the ends,
-#: none of the characters that node names and evidence use.
-_STATE = re.compile(r"^[^\s\[\],#@=]([^\[\],#@=\n]*[^\s\[\],#@=])?$")
+#: State names are free text (imported networks use e.g. '0-5', '>=7.5' or '[0,5)'): anything
+#: YAML can quote, except control characters (line breaks, tabs) and spaces at the ends.
+_STATE = re.compile(r"^[^\s\x00-\x1f\x7f](?:[^\x00-\x1f\x7f]*[^\s\x00-\x1f\x7f])?$")
 _TOP_KEYS = ("geoplan", "domain", "plates", "variables", "sensors")
 _DOMAIN_KEYS = ("name", "version", "description", "authors", "references")
 _PLATE_KEYS = ("description", "inside", "density")
@@ -45,8 +46,11 @@ _READING_KEYS = ("measures", "description", "states", "cpt")
 
 
 def resolve_path(path: str | Path) -> Path:
-    """The knowledge file of ``path``: the file itself, or ``knowledge.yaml`` in a folder."""
-    p = Path(path)
+    """The knowledge file of ``path``: the file itself, ``knowledge.yaml`` in a folder, or that of
+    the domain pack ``path`` names (:mod:`knowledge.packs`)."""
+    from .packs import resolve_source_path
+
+    p = resolve_source_path(path)
     if p.is_dir():
         for name in ("knowledge.yaml", "knowledge.yml"):
             if (p / name).is_file():
@@ -58,7 +62,7 @@ def resolve_path(path: str | Path) -> Path:
 
 
 def load(path: str | Path) -> KnowledgeModel:
-    """Load and validate a knowledge file or domain-pack folder.
+    """Load and validate a knowledge file, a domain-pack folder or a pack by name (``"mars"``).
 
     Raises
     ------
@@ -103,6 +107,30 @@ def _number(node: Node) -> float | None:
         return float(node.value)
     except OverflowError:
         return math.inf if node.value > 0 else -math.inf
+
+
+def _topological_order(nodes: list[str], edges: list[tuple[str, str]]) -> list[str] | None:
+    """The nodes parents first, generation by generation (networkx's order); None if there is a cycle.
+
+    Written out so that reading a knowledge file needs no networkx (``geoplan validate`` starts fast).
+    """
+    children: dict[str, list[str]] = {n: [] for n in nodes}
+    indegree = dict.fromkeys(nodes, 0)
+    for u, v in edges:
+        children[u].append(v)
+        indegree[v] += 1
+    generation = [n for n in nodes if indegree[n] == 0]
+    order: list[str] = []
+    while generation:
+        order.extend(generation)
+        following = []
+        for n in generation:
+            for c in children[n]:
+                indegree[c] -= 1
+                if indegree[c] == 0:
+                    following.append(c)
+        generation = following
+    return order if len(order) == len(nodes) else None
 
 
 def _count(n: int, word: str, plural: str = "") -> str:
@@ -166,6 +194,8 @@ class _Checker:
     # -- helpers -------------------------------------------------------------------------
     def err(self, node: Node | tuple[int, int], message: str, hint: str = "", key: str = "") -> None:
         line, col = (node.line, node.column) if isinstance(node, Node) else node
+        if isinstance(node, Node) and node.nondecimal:
+            hint = NONDECIMAL_HINT
         self.diags.error(line, col, message, hint, key)
 
     def mapping(self, node: Node | None, what: str, hint: str = "") -> dict[str, Node] | None:
@@ -208,12 +238,18 @@ class _Checker:
             self.err(node, f"{what} '{text}' is not a valid name",
                      "use letters, digits, '_', '.', '-', starting with a letter or '_'", key=text)
             return False
+        if what != "domain name" and text.endswith(".count"):
+            self.err(node, f"{what} '{text}' ends in '.count', which names the density count of a plate "
+                           f"(e.g. '{text}[2,3]' is the count of plate '{text[:-len('.count')]}' in cell (2, 3))",
+                     f"rename it, e.g. '{text[:-len('.count')]}_count'", key=text)
+            return False
         return True
 
     def state_name(self, node: Node | tuple[int, int], text: str, owner: str) -> bool:
         if not _STATE.match(text):
             self.err(node, f"state '{text}' of '{owner}' is not a valid state name",
-                     "a state name may not be empty, start or end with spaces, or contain [ ] , # @ =",
+                     "a state name may be any text (quote it if YAML would read it otherwise) but not be empty, "
+                     "start or end with spaces, or hold line breaks, tabs or other control characters",
                      key=text)
             return False
         return True
@@ -251,11 +287,11 @@ class _Checker:
         self.check_structure(headers)
         variables = self.check_tables(headers)
         plates = self.check_densities(plate_nodes, variables, headers)
-        missing = [n for n in self.graph if n not in variables]
+        missing = [n for n in self.order if n not in variables]
         if missing and not self.diags.has_errors:  # pragma: no cover - a checker bug, never the file's
             self.err(root, f"internal error: no table was built for {', '.join(missing)}")
         self.diags.raise_if_errors()
-        order = list(nx.topological_sort(self.graph))
+        order = self.order
         model = KnowledgeModel(domain, {n: variables[n] for n in order}, plates, sensors, self.path)
         self.check_engine(model, headers, plate_nodes)
         self.diags.raise_if_errors()
@@ -343,6 +379,7 @@ class _Checker:
             return None
         states: list[str] = []
         descriptions: dict[str, str] = {}
+        bad = False  # every invalid state is reported, then the variable is given up
         if node.kind == "mapping":
             for s, d in node.value.items():
                 states.append(s)
@@ -352,27 +389,31 @@ class _Checker:
                     self.err(d, f"the description of state '{s}' of '{owner}' must be text, "
                                 f"found a {d.kind}", key=s)
                 if not self.state_name(node.pos_of(s), s, owner):
-                    return None
+                    bad = True
         elif node.kind == "list":
             seen: dict[str, Node] = {}
             for item in node.value:
-                if item.kind not in ("string", "number", "boolean"):
+                if item.kind not in ("string", "number", "boolean", "number not written in decimal"):
                     self.err(item, f"a state of '{owner}' must be a name, found a {item.kind}",
                              "write the states as a list of names, e.g. '[low, high]'", key="states")
-                    return None
+                    bad = True
+                    continue
                 s = _scalar_text(item)
                 if s in seen:
                     self.err(item, f"state '{s}' of '{owner}' is listed twice (first on line {seen[s].line})",
                              "state names of one variable must be distinct", key=s)
-                    return None
+                    bad = True
+                    continue
                 if not self.state_name(item, s, owner):
-                    return None
+                    bad = True
                 seen[s] = item
                 states.append(s)
         else:
             self.err(node, f"the states of '{owner}' must be a list of names, found a {node.kind} "
                            f"({node.shown})",
                      "write e.g. 'states: [low, medium, high]'", key="states")
+            return None
+        if bad:
             return None
         if len(states) < 2:
             self.err(node, f"'{owner}' has {len(states)} state(s), expected at least 2",
@@ -545,8 +586,7 @@ class _Checker:
         return sensors
 
     def check_structure(self, headers: dict[str, dict[str, Any]]) -> None:
-        g = nx.DiGraph()
-        g.add_nodes_from(headers)
+        edges: list[tuple[str, str]] = []
         for name, h in headers.items():
             h["declared"] = [p for p, _ in h["parents"]]
             kept = []
@@ -554,13 +594,21 @@ class _Checker:
             for parent, pnode in h["parents"]:
                 if self.check_parent(name, h, parent, pnode, headers, seen):
                     kept.append((parent, pnode))
-                    g.add_edge(parent, name)
+                    edges.append((parent, name))
                 else:
                     h["broken"] = True  # its table cannot be checked against the parents
                 seen.add(parent)
             h["parents"] = kept
-        self.check_cycles(g, headers)
-        self.graph = g
+        order = _topological_order(list(headers), edges)
+        if order is None:  # a cycle: networkx finds and reports it (only then is it imported)
+            import networkx as nx
+
+            g = nx.DiGraph()
+            g.add_nodes_from(headers)
+            g.add_edges_from(edges)
+            self.check_cycles(g, headers)
+            order = list(nx.topological_sort(g))
+        self.order: list[str] = order
 
     def check_parent(self, name: str, h: dict[str, Any], parent: str, pnode: Node,
                      headers: dict[str, dict[str, Any]], seen: set[str]) -> bool:
@@ -588,8 +636,10 @@ class _Checker:
             return False
         return True
 
-    def check_cycles(self, g: nx.DiGraph, headers: dict[str, dict[str, Any]]) -> None:
+    def check_cycles(self, g: Any, headers: dict[str, dict[str, Any]]) -> None:
         """Report one cycle per strongly connected group of variables, then break them all."""
+        import networkx as nx
+
         line_of = {n: headers[n]["name_pos"] for n in g}
         groups = [c for c in nx.strongly_connected_components(g) if len(c) > 1]
         for group in sorted(groups, key=lambda c: min(line_of[n] for n in c)):
@@ -804,6 +854,12 @@ class _Checker:
             self.err(km["parent"], f"the kernel parent '{parent}' of '{name}' is on plate "
                                    f"'{headers[parent]['plate']}', expected a parent on the cell plate",
                      "a kernel spreads a cell variable's influence to neighbouring cells", key="parent")
+        elif parent == name:
+            self.err(km["parent"], f"the kernel of '{name}' is on '{name}' itself: a kernel spreads the "
+                                   f"influence of a parent over the neighbouring cells",
+                     f"put the kernel on a child of '{name}' (a variable with '{name}' among its parents), "
+                     "or remove it" if not h["declared"] else
+                     f"name one of the parents of '{name}' ({', '.join(h['declared'])})", key="parent")
         elif parent not in h["declared"] and not h["broken"]:  # else the parents were reported
             self.err(km["parent"], f"the kernel of '{name}' is on '{parent}', which is not among its parents "
                                    f"({', '.join(h['declared']) or 'none'})",
@@ -822,6 +878,13 @@ class _Checker:
         if not (math.isfinite(value) and value > 0):
             self.err(sigma, f"kernel sigma of '{name}' is {sigma.shown}, expected a number > 0",
                      "sigma is the spread in cells, e.g. 1.0", key="sigma")
+            return None
+        if value < MIN_SIGMA:
+            self.err(sigma, f"kernel sigma of '{name}' is {sigma.shown}, below the smallest spread "
+                            f"{MIN_SIGMA:g} cells (the neighbours' weights are then zero and the arithmetic "
+                            "breaks down)",
+                     "for no spread to the neighbouring cells write 'radius: 0'; else e.g. 'sigma: 0.5'",
+                     key="sigma")
             return None
         return value
 
