@@ -16,6 +16,7 @@ evidence, and nothing but evidence moves it.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -59,6 +60,14 @@ def small(mars_pack: Path, tmp_path_factory: pytest.TempPathFactory) -> Mission:
 @pytest.fixture(scope="module")
 def four(mars_pack: Path, tmp_path_factory: pytest.TempPathFactory) -> Mission:
     return grid_mission(mars_pack, tmp_path_factory.mktemp("four"), 4, 30)
+
+
+def on_engine(monkeypatch: pytest.MonkeyPatch, engine: str) -> None:
+    """Make ``run_mission`` hold its belief on ``engine`` ('auto' leaves it alone)."""
+    if engine != "auto":
+        import geoplan.simulate
+
+        monkeypatch.setattr(geoplan.simulate, "new_belief", functools.partial(new_belief, engine=engine))
 
 
 def options_for(planner: str) -> dict | None:
@@ -245,10 +254,11 @@ def test_reading_order_does_not_matter(four: Mission, source: str) -> None:
             result = run_mission(four, "greedy", seed=seed, options={"samples": 2})
             worlds.append((four.rows, four.cols, *_events_of_mission(result)))
     else:
-        for seed in range(8):
-            sc = mars_scenario(3, 3, np.random.default_rng(seed), rocks=(1, 3), p_feature=0.8, p_repeat=0.3,
+        for seed in range(16):  # 1-3 rocks per cell with random readings: mixed rocks in a cell
+            n = 2 + seed % 2
+            sc = mars_scenario(n, n, np.random.default_rng(seed), rocks=(1, 3), p_feature=0.8, p_repeat=0.3,
                                p_soft=0.25, p_uv=0.5)
-            worlds.append((3, 3, *_events_of_scenario(sc)))
+            worlds.append((n, n, *_events_of_scenario(sc)))
     bistable, compared, worst = 0, 0, 0.0
     for w, (rows, cols, instances, reads) in enumerate(worlds):
         split = _two_fixed_points(model, rows, cols, instances, reads, seed=w)
@@ -270,11 +280,26 @@ def test_reading_order_does_not_matter(four: Mission, source: str) -> None:
 
 
 # -- 3. exact inference, step by step ----------------------------------------------------------
-@pytest.mark.parametrize("n,planner,seed", [(2, "greedy", 0), (2, "random", 1), (2, "random", 2),
-                                            (3, "greedy", 0), (3, "random", 3)])
-def test_logged_gain_matches_exact_inference(mars_pack: Path, tmp_path: Path, n: int, planner: str, seed: int) -> None:
+LOOPY_ERROR = pytest.mark.xfail(strict=True, reason=(
+    "loopy BP's own error: the converged fixed point (unique here: a refine from random messages ends within "
+    "1e-9 of it, and both engines agree to 1e-9) is 0.008 from exact marginals and overstates one step's gain "
+    "by 0.02-0.035 bits. Of 20 seeds each (budget 20 at 2x2, 14 at 3x3), steps beyond 0.01 bits: 2x2 random "
+    "0, 2x2 greedy 2 (seeds 8, 12), 3x3 random 4 (6, 8, 15, 19), 3x3 greedy 6 (2, 6, 8, 12, 13, 19); max 0.0355. "
+    "Reproduce: the 3x3 mission here, run_mission(mission, 'random', seed=6): step 3 (right45+camera) logs "
+    "+0.8986 bits, variable elimination gives +0.8632"))
+
+
+@pytest.mark.parametrize("n,planner,seed,engine", [
+    (2, "greedy", 0, "auto"), (2, "random", 1, "auto"), (2, "random", 2, "auto"), (3, "greedy", 0, "auto"),
+    (3, "random", 3, "auto"), (2, "greedy", 5, "cluster"), (3, "random", 7, "cluster"),
+    pytest.param(3, "random", 6, "auto", marks=LOOPY_ERROR), pytest.param(3, "random", 6, "cluster", marks=LOOPY_ERROR),
+    pytest.param(2, "greedy", 8, "auto", marks=LOOPY_ERROR)])
+def test_logged_gain_matches_exact_inference(mars_pack: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                             n: int, planner: str, seed: int, engine: str) -> None:
     mission = grid_mission(mars_pack, tmp_path, n, budget=20 if n == 2 else 14)
+    on_engine(monkeypatch, engine)
     result = run_mission(mission, planner, seed=seed, options=options_for(planner))
+    assert result.belief.engine == ("tree" if engine == "auto" else engine)
     model, steps = mission.model, result.log["steps"]
     h0 = result.log["initial_entropy"]
     tiled, ev = tiled_evidence(model, n, n, [])
@@ -295,22 +320,34 @@ def test_logged_gain_matches_exact_inference(mars_pack: Path, tmp_path: Path, n:
                            f"exact inference by {exact_prev - exact_now:.5f} bits")
         exact_prev, logged_prev = exact_now, logged
     assert len([o for o in result.observations if o is not None]) >= 3
-    print(f"\n{n}x{n} {planner} seed {seed}: largest step difference against exact inference {worst:.2g} bits")
+    print(f"\n{n}x{n} {planner} seed {seed} ({engine}): largest step difference against exact inference {worst:.2g} bits")
 
 
 # -- 4. the log against a belief rebuilt from scratch ------------------------------------------
-@pytest.mark.parametrize("planner", available_planners())
-def test_log_equals_rebuilt_belief(small: Mission, planner: str) -> None:
+def _planner_engines() -> list:
+    """Every registered planner on the mission's own engine (the tree engine for Mars), and the
+    cheap planners on the general engine too (Greedy and MCTS on it take ~5 and ~11 s a mission
+    of the scaled-down mission: under ``-m slow``)."""
+    out = [pytest.param(p, "auto", id=f"{p}-auto") for p in available_planners()]
+    for p in available_planners():
+        marks = [pytest.mark.slow] if p in ("greedy", "mcts") else []
+        out.append(pytest.param(p, "cluster", id=f"{p}-cluster", marks=marks))
+    return out
+
+
+@pytest.mark.parametrize("planner,engine", _planner_engines())
+def test_log_equals_rebuilt_belief(small: Mission, monkeypatch: pytest.MonkeyPatch, planner: str, engine: str) -> None:
     worst = {"gain": 0.0, "accuracy": 0.0}
+    on_engine(monkeypatch, engine)
     for seed in range(10):
         result = run_mission(small, planner, seed=seed, options=options_for(planner))
-        d = rebuild_difference(result, small.model, small.subgrid)
+        d = rebuild_difference(result, small.model, small.subgrid, engine=engine)
         assert d["instances"][0] == d["instances"][1]
         for k in worst:
             worst[k] = max(worst[k], d[k])
             assert d[k] <= 1e-3, (f"{planner} seed {seed}: the log's final {k} {d[k + '_log']} differs from the "
                                   f"rebuilt belief's {d[k + '_rebuilt']} by {100 * d[k]:.3g}%")
-    print(f"\n{planner}: worst relative difference gain {worst['gain']:.2g}, accuracy {worst['accuracy']:.2g}")
+    print(f"\n{planner} ({engine}): worst relative difference gain {worst['gain']:.2g}, accuracy {worst['accuracy']:.2g}")
 
 
 # -- 5. Greedy's sampled gain of flat readings ------------------------------------------------------
