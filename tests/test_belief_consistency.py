@@ -139,6 +139,14 @@ def test_flat_reading_changes_nothing(four: Mission, engine: str, seed: int) -> 
             inserted += 1
     assert inserted >= 2
     assert checked_rock or not rmap.known
+    # the control: a reading that is not flat does propagate
+    before = snapshot(belief)
+    if isinstance(belief, ClusterBelief):
+        belief.last_updates = -1
+    belief.update("U", (0, 0), [1.0, 0.5, 0.25])
+    assert not all(np.array_equal(before[k], v) for k, v in snapshot(belief).items() if k in before)
+    if isinstance(belief, ClusterBelief):
+        assert belief.last_updates > 0
 
 
 TREE_CONVERGE_MOVES = pytest.mark.xfail(strict=True, reason=(
