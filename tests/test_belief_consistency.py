@@ -27,7 +27,7 @@ import knowledge
 from geoplan.mission import Mission, load_mission
 from geoplan.planners import MissionState, available_planners
 from geoplan.planners.builtin import expected_gain
-from geoplan.sensors import Observation, RoverMap, assimilate
+from geoplan.sensors import RoverMap, assimilate
 from geoplan.simulate import run_mission
 from knowledge.inference import AnyBelief, ClusterBelief, new_belief
 
@@ -250,9 +250,6 @@ def _two_fixed_points(model, rows: int, cols: int, instances: list, reads: list,
     return worst
 
 
-ORDER_REPORT: dict[str, list] = {"worlds": [], "bistable": []}
-
-
 @pytest.mark.parametrize("source", ["mission", "scenario"])
 def test_reading_order_does_not_matter(four: Mission, source: str) -> None:
     model = four.model
@@ -272,7 +269,7 @@ def test_reading_order_does_not_matter(four: Mission, source: str) -> None:
         split = _two_fixed_points(model, rows, cols, instances, reads, seed=w)
         if split > 1e-4:
             bistable += 1
-            ORDER_REPORT["bistable"].append((source, w, split))
+            print(f"\n{source} world {w}: refines from the prior and from random messages end {split:.3g} apart")
             continue
         for engine in ENGINES:
             a = _apply(model, rows, cols, engine, instances, reads, np.random.default_rng([w, 1]))
@@ -281,7 +278,6 @@ def test_reading_order_does_not_matter(four: Mission, source: str) -> None:
             worst = max(worst, d)
             assert d <= 1e-4, f"{source} world {w}, {engine} engine: two reading orders differ by {d:.3g}"
         compared += 1
-    ORDER_REPORT["worlds"].append((source, len(worlds), bistable, worst))
     print(f"\nreading order ({source}): {len(worlds)} worlds, {bistable} with two fixed points, "
           f"largest difference of the others {worst:.3g}")
     assert compared >= len(worlds) // 2, f"{bistable} of {len(worlds)} worlds have two fixed points"
