@@ -67,7 +67,8 @@ def on_engine(monkeypatch: pytest.MonkeyPatch, engine: str) -> None:
     if engine != "auto":
         import geoplan.simulate
 
-        monkeypatch.setattr(geoplan.simulate, "new_belief", functools.partial(new_belief, engine=engine))
+        monkeypatch.setattr(geoplan.simulate, "new_belief",
+                            lambda *a, **k: new_belief(*a, **{**k, "engine": engine}))
 
 
 def options_for(planner: str) -> dict | None:
@@ -149,16 +150,7 @@ def test_flat_reading_changes_nothing(four: Mission, engine: str, seed: int) -> 
         assert belief.last_updates > 0
 
 
-TREE_CONVERGE_MOVES = pytest.mark.xfail(strict=True, reason=(
-    "Belief.converge() always runs at least one full refine() sweep, so converging an already converged "
-    "tree belief re-sends every message and moves the entropy by ~1e-8 bits (tol 1e-6 on the messages): "
-    "a flat reading as a mission step (assimilate + converge, as geoplan/simulate.py does) is not a no-op. "
-    "Reproduce: b = Belief(mars, 4, 4); add evidence; b.converge(); h = b.entropy(); "
-    "b.update('U', (1, 1), [1., 1., 1.]); b.converge(); abs(b.entropy() - h) ~ 1.5e-8 "
-    "(the 4x4 'fixed' mission of seed 4 here)"))
-
-
-@pytest.mark.parametrize("engine", [pytest.param("tree", marks=TREE_CONVERGE_MOVES), "cluster"])
+@pytest.mark.parametrize("engine", ["tree", "cluster"])  # converge() is local: nothing moved, nothing re-sent
 def test_flat_reading_as_a_mission_step(four: Mission, engine: str) -> None:
     """A flat reading folded in as a step of its own, converged as the mission converges
     every step, leaves the joint target entropy where it was (1e-9)."""

@@ -122,7 +122,7 @@ def test_the_documented_spec_is_the_shipped_one() -> None:
      "expected int", "of type int"),
     (("{iterations: 3, cp: 0.1}", "{iterations: 3, workers: 2}"), 7, "policy 'MCTS-3' sets 'workers'",
      "--workers"),
-    (("{iterations: 3, cp: 0.1}", "{iterations: 0}"), 7, "mcts needs at least 1 iteration", ""),
+    (("{iterations: 3, cp: 0.1}", "{iterations: 0}"), 7, "option iterations=0 of planner 'mcts' is out of range", ""),
     (("budgets: [4, 9]", "budgets: [4, -9]"), 8, "a budget is -9, expected 0..inf", ""),
     (("budgets: [4, 9]", "budgets: [4, 4]"), 8, "the budget 4 is listed twice", ""),
     (("trials: 2", "trials: 0"), 9, "trials is 0, expected 1..1000000", ""),

@@ -268,14 +268,20 @@ def update_copy(c, chans, liks, node_local, node_liks, S, P, W, track) -> tuple[
         for x in range(lam.shape[2]):
             saved[i, x] = lam[c, i, x]
     ok = True
+    informative = node_local.shape[0] > 0
     for r in range(chans.shape[0]):  # written out: as a helper call it cost 12% here
         ch = chans[r]
         node = chan_node[ch] - f
         m = 0.0
+        first = 0.0
         for x in range(node_card[f + node]):
             s = 0.0
             for v in range(chan_card[ch]):
                 s += chan_cpt[ch, x, v] * liks[r, v]
+            if x == 0:
+                first = s
+            elif s != first:
+                informative = True
             old = lam[c, node, x]
             lam[c, node, x] *= s
             if lam[c, node, x] == 0.0 and old > 0.0 and s > 0.0:
@@ -305,6 +311,11 @@ def update_copy(c, chans, liks, node_local, node_liks, S, P, W, track) -> tuple[
             inv = 1.0 / m
             for x in range(node_card[f + node]):
                 lam[c, node, x] *= inv
+    if ok and not informative:  # flat readings: lam is unchanged after its rescaling, nothing to send
+        for i in range(n):
+            for x in range(lam.shape[2]):
+                lam[c, i, x] = saved[i, x]
+        return OK, 0.0
     nw = -1
     if ok and unit_likelihood(t, lam[c], type_first, type_size, node_parent, node_card, node_cpt, K,
                               buf, g) > 0.0:
@@ -575,6 +586,21 @@ def sample_update_copy(c, chans, out, rng, S, P, W) -> int:
         ch = chans[r]
         x = states[chan_node[ch] - f]
         out[r] = _draw(chan_cpt[ch, x], chan_card[ch], rng)
+    # a reading whose likelihood is the same for every state carries nothing: when every
+    # reading of the copy is such, nothing is folded in or re-sent (old evidence is not re-counted)
+    informative = False
+    for r in range(chans.shape[0]):
+        ch = chans[r]
+        kx = node_card[f + chan_node[ch] - f]
+        v = out[r]
+        for x in range(1, kx):
+            if chan_cpt[ch, x, v] != chan_cpt[ch, 0, v]:
+                informative = True
+                break
+        if informative:
+            break
+    if not informative:
+        return OK
     # fold them in: a reading drawn from this very belief is never impossible
     for r in range(chans.shape[0]):
         ch = chans[r]
