@@ -13,12 +13,13 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 
 from knowledge import KnowledgeModel
-from knowledge.inference import AnyBelief
+if TYPE_CHECKING:  # pragma: no cover - the engine (numba) loads only where beliefs are built
+    from knowledge.inference import AnyBelief
 from knowledge.language import CELL
 
 from .footprint import Footprint, footprint_subcells, inside_footprint

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from .errors import Diagnostic, ExpansionTooLarge, GeoplanError, InferenceError, KnowledgeError
 
-# Nothing heavy at import (STYLE.md): the loader, the compiler (pgmpy) and the rest load on first
+# Nothing heavy at import: the loader, the compiler (pgmpy) and the rest load on first
 # use, so that ``geoplan --help`` and ``geoplan validate`` start fast.
 _LAZY = {
     "load": "loader", "loads": "loader", "validate": "loader",

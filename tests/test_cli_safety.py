@@ -221,6 +221,7 @@ def test_closed_pipe_ends_quietly(mars_pack: Path, tmp_path: Path) -> None:
     done = subprocess.run(["bash", "-c", cmd], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert done.stdout.startswith("greedy: information gain"), done.stderr
     assert len(done.stdout.splitlines()) == 1
-    assert done.stderr == ""
+    # nothing but the mission file's own warnings (this small mission's camera reaches off the map)
+    assert all(": warning: " in line or line.startswith("    hint:") for line in done.stderr.splitlines()), done.stderr
     assert sorted(p.name for p in out_dir.iterdir()) == ["mission.json", "timings.json"]
     assert all(_complete(p) for p in out_dir.iterdir())

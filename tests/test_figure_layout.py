@@ -40,6 +40,14 @@ def _boxes(fig):
     renderer = fig.canvas.get_renderer()
     legends = [*fig.legends, *(a.get_legend() for a in fig.axes if a.get_legend() is not None)]
     inside_legends = {id(t) for leg in legends for t in leg.findobj(Text)}
+    # tick labels outside an axis's view limits exist as Text objects but are never drawn
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            eps = 1e-9 * max(1.0, abs(hi - lo))
+            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+                if not lo - eps <= tick.get_loc() <= hi + eps:
+                    inside_legends.update({id(tick.label1), id(tick.label2)})
     items = [("legend", leg.get_window_extent(renderer)) for leg in legends]
     items += [(t.get_text(), t.get_window_extent(renderer)) for t in fig.findobj(Text)
               if t.get_visible() and t.get_text().strip() and id(t) not in inside_legends]

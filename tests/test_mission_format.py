@@ -315,7 +315,7 @@ def test_a_footprint_sensor_reading_a_cell_variable_keeps_its_rule(mars_pack: Pa
     assert m.sensors["uv"].cell_coverage == "fraction>=0.5" and m.sensors["uv"].kind == "footprint"
     assert m.sensors["camera"].cell_coverage is None
     # the format is ahead of the simulation, and the loader says so
-    assert [w.key for w in m.warnings] == ["reads"] and "local sensors only" in m.warnings[0].message
+    assert m.warnings == []  # footprint sensors read cell variables (docs/model.md section 10.4)
     schema = jsonschema.Draft202012Validator(load_mission_schema())
     assert list(schema.iter_errors(yaml.safe_load(text))) == []
 

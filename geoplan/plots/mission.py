@@ -576,6 +576,7 @@ def metrics_figure(result: "MissionResult", mission: "Mission") -> "Figure":
         a.set_xlim(0, max(float(log["budget"]), float(sc.spent.max()), 1e-9))
         a.grid(True, lw=0.4, alpha=0.5)
         a.tick_params(labelsize=_FONT - 1)
+        a.ticklabel_format(axis="y", useOffset=False, style="plain")  # no offset text above the axes
     uni = log["final"].get("uniform_accuracy")
     if uni is not None:
         bx.axhline(uni, color="#666666", ls="--", lw=1.0, label="uniform belief", zorder=1)
