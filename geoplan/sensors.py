@@ -11,9 +11,9 @@ instance each sub-cell holds, so that a rock seen twice is recognised as the sam
 
 from __future__ import annotations
 
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Iterator
+from typing import TYPE_CHECKING, ContextManager, Iterator, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -196,6 +196,13 @@ def observation_from_json(data: dict) -> Observation:
         raise GeoplanError(f"not an observation: {exc!r} (expected the form geoplan writes)") from None
 
 
+@runtime_checkable
+class _Deferring(Protocol):
+    """A belief that can fold several readings in and propagate once (the general engine)."""
+
+    def deferred(self) -> ContextManager[object]: ...
+
+
 def _readings_of(model: KnowledgeModel, sensor: str, plate: str) -> list[str]:
     return [r for r in model.sensors[sensor].readings if model.variables[r].plate == plate]
 
@@ -334,9 +341,13 @@ def assimilate(belief: AnyBelief, rmap: RoverMap, obs: Observation) -> float:
     for cell, n in obs.searched.items():
         for plate in belief.model.instance_plates:
             dh += belief.survey(plate, cell, n, found=found.get((plate, cell), 0))
-    for inst, i in keyed:
-        dh += belief.update_view(inst.cell, inst.values, instance=i)
-    return dh
+    # the readings of the view's instances in one propagation where the engine offers it (the
+    # general engine converges once for the whole view instead of once per instance)
+    h0 = belief.entropy()
+    with (belief.deferred() if isinstance(belief, _Deferring) else nullcontext()):
+        for inst, i in keyed:
+            belief.update_view(inst.cell, inst.values, instance=i)
+    return dh + belief.entropy() - h0
 
 
 def observe_belief(belief: AnyBelief, rmap: RoverMap, spec: SensorSpec, pose: Pose, rng: np.random.Generator,

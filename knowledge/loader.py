@@ -958,6 +958,12 @@ class _Checker:
                          "the density of instances in a cell may depend on a variable of that cell only",
                          key="given")
                 return None
+            if headers[given]["role"] == "observable" and not any(
+                    given == q for h in headers.values() for q, _ in h["parents"]):
+                self.err(m["given"], f"the density of plate '{plate}' is given '{given}', a reading (an observable "
+                         "without children): readings are taken by sensors, they are not part of the ground",
+                         "give the density a target or latent variable of the cell plate", key="given")
+                return None
             if given not in variables:
                 return None  # its own problems were reported
         pnode = m.get("probability")

@@ -132,7 +132,8 @@ def knowledge_models(draw: st.DrawFn) -> GeneratedModel:
             if draw(st.booleans()):
                 pspec["density"] = {"probability": draw(st.floats(0.05, 0.5))}
             else:
-                given = draw(st.sampled_from(cell_vars))
+                latent = [v for v in cell_vars if variables[v].get("role") != "observable"]  # not a reading
+                given = draw(st.sampled_from(latent))
                 pspec["density"] = {"given": given, "probability": {
                     s: draw(st.floats(0.05, 0.5)) for s in states[given]}}
         data["plates"] = {plate: pspec}
