@@ -25,6 +25,7 @@ from ..errors import InferenceError, KnowledgeError
 from ..language import CELL, KnowledgeModel
 from ..names import node_name
 from . import kernels as _kernels
+from .grid import GridViews
 from .plan import OnlinePlan, compile_plan
 
 __all__ = ["Belief", "BPResult", "Reading"]
@@ -46,7 +47,7 @@ class BPResult:
     max_change: float
 
 
-class Belief:
+class Belief(GridViews):
     """Marginals of a tiled network's latent variables, updated online.
 
     Parameters
@@ -223,24 +224,12 @@ class Belief:
 
     # -- views ---------------------------------------------------------------------------
     @property
-    def rows(self) -> int:
-        return self.plan.rows
-
-    @property
-    def cols(self) -> int:
-        return self.plan.cols
-
-    @property
     def target(self) -> str:
         return self.plan.target
 
     def target_marginals(self) -> np.ndarray:
         """Marginals of the target, shape (rows, cols, K)."""
         return self.marg.reshape(self.rows, self.cols, -1).copy()
-
-    def entropy(self) -> float:
-        """Joint entropy of the targets in bits (the sum of the marginal entropies)."""
-        return float(self.ent.sum())
 
     engine = "tree"
 
@@ -261,19 +250,6 @@ class Belief:
     def __repr__(self) -> str:
         return (f"<Belief {self.model.name} {self.rows}x{self.cols}: target {self.plan.target}, "
                 f"{self.n_copies} unit copies, entropy {self.entropy():.2f} bits>")
-
-    def n_instances(self, plate: str, cell: Cell) -> int:
-        return len(self._instances.get((plate, self._cell(cell)), []))
-
-    def _cell(self, cell: Cell) -> Cell:
-        r, c = int(cell[0]), int(cell[1])
-        if not (0 <= r < self.rows and 0 <= c < self.cols):
-            raise InferenceError(f"cell ({r}, {c}) is outside the {self.rows} x {self.cols} grid")
-        return r, c
-
-    def _flat(self, cell: Cell) -> int:
-        r, c = self._cell(cell)
-        return r * self.cols + c
 
     # -- structure -----------------------------------------------------------------------
     def reserve(self, capacity: int) -> None:
@@ -312,10 +288,6 @@ class Belief:
         if self._journal is not None:
             self._journal.instances.append((plate, cell))
         return len(lst) - 1
-
-    def add_instances(self, plate: str, cell: Cell, n: int) -> list[int]:
-        """Add ``n`` instances of ``plate`` to ``cell``; return their indices."""
-        return [self.add_instance(plate, cell) for _ in range(int(n))]
 
     def _unit_copy(self, t: int, cell: Cell, instance: int | None, variable: str) -> int:
         plate = self.plan.type_plate[t]

@@ -30,6 +30,7 @@ from ..names import node_name
 from . import cluster_kernels as _ck
 from .belief import BPResult, Reading
 from .cluster_plan import ClusterPlan, compile_cluster_plan
+from .grid import GridViews
 
 __all__ = ["ClusterBelief", "cluster_plan_for"]
 
@@ -63,7 +64,7 @@ _PER_EDGE = ("enext", "ef", "eslot")
 _PER_CELL = ("logloc", "bel", "ent", "head")
 
 
-class ClusterBelief:
+class ClusterBelief(GridViews):
     """Marginals of a tiled network's latent variables, kept at a converged fixed point.
 
     Parameters
@@ -165,14 +166,6 @@ class ClusterBelief:
 
     # -- views ---------------------------------------------------------------------------
     @property
-    def rows(self) -> int:
-        return self.plan.rows
-
-    @property
-    def cols(self) -> int:
-        return self.plan.cols
-
-    @property
     def targets(self) -> list[str]:
         return list(self.plan.targets)
 
@@ -203,27 +196,10 @@ class ClusterBelief:
         """Marginals of a target (default: the first), shape (rows, cols, K)."""
         return self.marginals_flat(target).reshape(self.rows, self.cols, -1)
 
-    def entropy(self) -> float:
-        """Joint entropy of the targets in bits (the sum of the marginal entropies)."""
-        return float(self.ent.sum())
-
-    def n_instances(self, plate: str, cell: Cell) -> int:
-        return len(self._instances.get((plate, self._cell(cell)), []))
-
     def has_density(self, plate: str) -> bool:
         """Whether unseen instances of ``plate`` can be sampled (the plate has a density model)."""
         pp = self.plan.plates.get(plate)
         return pp is not None and pp.density is not None
-
-    def _cell(self, cell: Cell) -> Cell:
-        r, c = int(cell[0]), int(cell[1])
-        if not (0 <= r < self.rows and 0 <= c < self.cols):
-            raise InferenceError(f"cell (row {r}, col {c}) is outside the {self.rows} x {self.cols} grid")
-        return r, c
-
-    def _flat(self, cell: Cell) -> int:
-        r, c = self._cell(cell)
-        return r * self.cols + c
 
     def __repr__(self) -> str:
         return (f"<ClusterBelief {self.model.name} {self.rows}x{self.cols}: targets {', '.join(self.targets)}, "
@@ -417,9 +393,6 @@ class ClusterBelief:
         ids = self._instances.setdefault((plate, cell), [])
         ids.append(len(lst) - 1)
         return len(ids) - 1
-
-    def add_instances(self, plate: str, cell: Cell, n: int) -> list[int]:
-        return [self.add_instance(plate, cell) for _ in range(int(n))]
 
     def _instance_id(self, plate: str, cell: Cell, instance: int | None, variable: str) -> int:
         ids = self._instances.get((plate, cell), [])

@@ -299,7 +299,9 @@ def propagate(queue, n_queue, inq, max_updates, tol, damping, fh, fk, fp, fkp, G
                     queue[(start + count) % cap] = g
                     count += 1
                 e = enext[e]
-    # leave the queue empty (a capped run drops what is left; the caller reports it)
+    # leave the queue empty (a capped run drops what is left; the caller reports it).  The same
+    # ring-buffer drain stands in kernels.sweep_local: the two engines' queues hold different
+    # items (factors here, unit copies there) and a shared helper would cross the engines' modules
     while count > 0:
         inq[queue[start]] = 0
         start = (start + 1) % cap

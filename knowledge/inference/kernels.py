@@ -688,7 +688,7 @@ def sweep_local(queue, n_queue, inq, cell_head, cell_next, cell_copy, tol, max_u
     updates = 0
     K = prior.shape[0]
     while count > 0:
-        if updates >= max_updates:
+        if updates >= max_updates:  # drain as in cluster_kernels.propagate (see there)
             while count > 0:
                 inq[queue[start]] = 0
                 start = (start + 1) % cap

@@ -1,0 +1,54 @@
+"""What both belief engines share: the grid, cell checks and the joint entropy of the targets."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..errors import InferenceError
+
+__all__ = ["GridViews"]
+
+Cell = tuple[int, int]
+
+
+class GridViews:
+    """Views of a belief over a ``rows`` x ``cols`` grid; the engine supplies ``plan`` (with
+    ``rows`` and ``cols``), ``ent`` (entropy of the targets per cell, bits), ``_instances``
+    (per (plate, cell), the instances it holds) and ``add_instance``."""
+
+    plan: Any
+    ent: Any
+    _instances: dict
+
+    @property
+    def rows(self) -> int:
+        return int(self.plan.rows)
+
+    @property
+    def cols(self) -> int:
+        return int(self.plan.cols)
+
+    def entropy(self) -> float:
+        """Joint entropy of the targets in bits (the sum of the marginal entropies)."""
+        return float(self.ent.sum())
+
+    def n_instances(self, plate: str, cell: Cell) -> int:
+        """How many instances of ``plate`` the belief holds in ``cell``."""
+        return len(self._instances.get((plate, self._cell(cell)), []))
+
+    def add_instances(self, plate: str, cell: Cell, n: int) -> list[int]:
+        """Add ``n`` instances of ``plate`` to ``cell``; return their indices."""
+        return [self.add_instance(plate, cell) for _ in range(int(n))]
+
+    def add_instance(self, plate: str, cell: Cell) -> int:  # pragma: no cover - each engine has its own
+        raise NotImplementedError
+
+    def _cell(self, cell: Cell) -> Cell:
+        r, c = int(cell[0]), int(cell[1])
+        if not (0 <= r < self.rows and 0 <= c < self.cols):
+            raise InferenceError(f"cell (row {r}, col {c}) is outside the {self.rows} x {self.cols} grid")
+        return r, c
+
+    def _flat(self, cell: Cell) -> int:
+        r, c = self._cell(cell)
+        return r * self.cols + c
