@@ -567,15 +567,7 @@ class Belief(GridViews):
         With a density given the target the counts are evidence:
         P(k found in n searched | L = l) ∝ p_l^k (1 - p_l)^(n - k).  Returns the entropy change.
         """
-        cell = self._cell(cell)
-        if plate not in self.model.instance_plates:
-            raise KnowledgeError(f"'{plate}' is not an instance plate of '{self.model.name}'")
-        n, k = self._surveys.get((plate, cell), (0, 0))
-        if found is None:
-            found = self.n_instances(plate, cell) - k
-        if subcells < 0 or found < 0 or found > subcells:
-            raise InferenceError(f"{found} instances of '{plate}' cannot be found in {subcells} searched "
-                                 f"sub-cells of cell {cell}")
+        cell, n, k, found = self._survey_counts(plate, cell, subcells, found)
         surveys = dict(self._surveys)
         surveys[(plate, cell)] = (n + int(subcells), k + int(found))
         dens = self.plan.density_target.get(plate)

@@ -563,15 +563,7 @@ class ClusterBelief(GridViews):
         """Record that ``subcells`` more sub-cells of ``cell`` were searched and ``found``
         instances found in them (default: those added since the last survey).  With a density
         given a cell variable the counts are evidence: rho(d)^k (1 - rho(d))^(n - k)."""
-        cell = self._cell(cell)
-        if plate not in self.plan.plates:
-            raise KnowledgeError(f"'{plate}' is not an instance plate of '{self.model.name}'")
-        n, k = self._surveys.get((plate, cell), (0, 0))
-        if found is None:
-            found = self.n_instances(plate, cell) - k
-        if subcells < 0 or found < 0 or found > subcells:
-            raise InferenceError(f"{found} instances of '{plate}' cannot be found in {subcells} searched "
-                                 f"sub-cells of cell {cell}")
+        cell, n, k, found = self._survey_counts(plate, cell, subcells, found)
         self._surveys[(plate, cell)] = (n + int(subcells), k + int(found))
         pp = self.plan.plates[plate]
         if pp.density is None or pp.density_given < 0 or self._flat_vec(pp.density):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..errors import InferenceError
+from ..errors import InferenceError, KnowledgeError
 
 __all__ = ["GridViews"]
 
@@ -18,7 +18,9 @@ class GridViews:
 
     plan: Any
     ent: Any
+    model: Any
     _instances: dict
+    _surveys: dict
 
     @property
     def rows(self) -> int:
@@ -52,3 +54,17 @@ class GridViews:
     def _flat(self, cell: Cell) -> int:
         r, c = self._cell(cell)
         return r * self.cols + c
+
+    def _survey_counts(self, plate: str, cell: Cell, subcells: int, found: int | None) -> tuple[Cell, int, int, int]:
+        """Check a survey (docs/model.md section 6): (cell, sub-cells searched before, instances
+        found before, instances found now; by default those added since the last survey)."""
+        cell = self._cell(cell)
+        if plate not in self.model.instance_plates:
+            raise KnowledgeError(f"'{plate}' is not an instance plate of '{self.model.name}'")
+        n, k = self._surveys.get((plate, cell), (0, 0))
+        if found is None:
+            found = self.n_instances(plate, cell) - k
+        if subcells < 0 or found < 0 or found > subcells:
+            raise InferenceError(f"{found} instances of '{plate}' cannot be found in {subcells} searched "
+                                 f"sub-cells of cell {cell}")
+        return cell, n, k, int(found)
