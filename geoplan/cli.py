@@ -346,6 +346,38 @@ def cmd_init(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_status(args: argparse.Namespace) -> int:
+    from geoplan.state import load_state
+
+    mission = _mission(args.path)
+    state = load_state(args.state, mission)
+    belief = state.belief
+    h = belief.entropy()
+    known: dict[str, int] = {}
+    for plate, _, _ in state.rmap.known:
+        known[plate] = known.get(plate, 0) + 1
+    info = {
+        "mission": state.mission, "engine": belief.engine, "steps": len(state.log),
+        "budget_left": round(state.budget, 12), "targets": belief.targets,
+        "initial_entropy": round(state.initial_entropy, 9), "entropy": round(h, 9),
+        "information_gain": round(state.initial_entropy - h, 9),
+        "instances": known, "subcells_searched": int(state.rmap.searched.sum()),
+        "last_action": state.log[-1]["action"] if state.log else None,
+    }
+    if args.json:
+        print(json.dumps(info))
+        return 0
+    print(f"{args.state}: mission {info['mission']} ({info['engine']} engine), {info['steps']} step(s), "
+          f"budget left {state.budget:g}")
+    print(f"  targets {', '.join(belief.targets)}: entropy {h:.3f} bits of {state.initial_entropy:.3f} "
+          f"(information gain {info['information_gain']:.3f} bits)")
+    print(f"  instances known: {', '.join(f'{k} {v}' for k, v in sorted(known.items())) or 'none'}; "
+          f"{info['subcells_searched']} sub-cells searched")
+    if info["last_action"]:
+        print(f"  last action: {info['last_action']}")
+    return 0
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     from geoplan.onboard import plan_step
     from geoplan.rover import apply_motion
@@ -557,6 +589,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="replace the state file if it exists (its logged steps are lost)")
     sp.add_argument("--seed", type=int, default=0, help="seed of the planner's randomness")
     sp.add_argument("--budget", type=_budget, help="sensing budget (default: the mission file's)")
+
+    sp = add("status", cmd_status, "summarise a saved on-board state (steps, budget, entropy, instances)")
+    sp.add_argument("path", metavar="PATH", help="domain pack or mission file")
+    sp.add_argument("--state", "--belief", dest="state", required=True, metavar="FILE", help="state file")
+    sp.add_argument("--json", action="store_true", help="print the summary as JSON")
 
     sp = add("plan", cmd_plan, "print the next action from a saved state", planners_epilog())
     sp.add_argument("path", metavar="PATH", help="domain pack or mission file")

@@ -116,3 +116,19 @@ def test_state_files_carry_a_format_version(pack, tmp_path: Path) -> None:
     np.savez(old, **arrays)
     with pytest.raises(StateError, match="format"):
         load_state(old, mission)
+
+
+def test_status_summarises_a_state(pack, tmp_path: Path, capsys) -> None:
+    from geoplan.cli import main
+
+    folder = pack()
+    path = tmp_path / "rover.npz"
+    assert main(["init", str(folder), "--state", str(path), "--seed", "1"]) == 0
+    capsys.readouterr()
+    assert main(["status", str(folder), "--state", str(path), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    mission = load_mission(folder)
+    assert info["steps"] == 0 and info["budget_left"] == mission.budget and info["targets"] == ["C"]
+    assert info["information_gain"] == 0.0 and info["instances"] == {}
+    assert main(["status", str(folder), "--state", str(path)]) == 0
+    assert "0 step(s)" in capsys.readouterr().out

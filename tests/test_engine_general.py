@@ -220,3 +220,15 @@ def test_update_many_takes_likelihood_rows_and_says_what_was_applied() -> None:
     with pytest.raises(InferenceError, match="the 1 reading"):
         b.update_many("F_colour", [(0, 0), (0, 0)], np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
                       instances=[i, i])
+
+
+@pytest.mark.parametrize("engine", ["tree", "cluster"])
+def test_marginals_are_a_labelled_table(engine: str) -> None:
+    model = knowledge.load("domains/mars")
+    b = new_belief(model, 2, 3, engine=engine)
+    b.update("U", (1, 2), "high")
+    df = b.marginals()
+    assert list(df.columns) == ["desert", "riverbed", "crater"] and df.columns.name == "L"
+    assert df.shape == (6, 3) and list(df.index.names) == ["row", "col"]
+    assert np.allclose(df.loc[(1, 2)].to_numpy(), b.marginals_flat()[1 * 3 + 2])
+    assert np.allclose(df.sum(axis=1), 1.0)

@@ -30,6 +30,16 @@ class GridViews:
     def cols(self) -> int:
         return int(self.plan.cols)
 
+    def marginals(self, target: str | None = None) -> Any:
+        """The marginals of a target (default: the first) as a pandas DataFrame: one row per
+        cell (index ``row``, ``col``), one column per state name."""
+        import pandas as pd
+
+        name = target or self.targets[0]
+        m = self.marginals_flat(name)
+        index = pd.MultiIndex.from_product([range(self.rows), range(self.cols)], names=["row", "col"])
+        return pd.DataFrame(m, index=index, columns=pd.Index(list(self.model.variables[name].states), name=name))
+
     def entropy(self) -> float:
         """Joint entropy of the targets in bits (the sum of the marginal entropies)."""
         return float(self.ent.sum())
@@ -43,6 +53,13 @@ class GridViews:
         return [self.add_instance(plate, cell) for _ in range(int(n))]
 
     def add_instance(self, plate: str, cell: Cell) -> int:  # pragma: no cover - each engine has its own
+        raise NotImplementedError
+
+    @property
+    def targets(self) -> list[str]:  # pragma: no cover - each engine has its own
+        raise NotImplementedError
+
+    def marginals_flat(self, target: str | None = None) -> Any:  # pragma: no cover - each engine has its own
         raise NotImplementedError
 
     def _cell(self, cell: Cell) -> Cell:
