@@ -232,3 +232,14 @@ def test_marginals_are_a_labelled_table(engine: str) -> None:
     assert df.shape == (6, 3) and list(df.index.names) == ["row", "col"]
     assert np.allclose(df.loc[(1, 2)].to_numpy(), b.marginals_flat()[1 * 3 + 2])
     assert np.allclose(df.sum(axis=1), 1.0)
+
+
+def test_an_impossible_batch_on_the_general_engine_raises_an_inference_error_and_changes_nothing() -> None:
+    model = knowledge.load("domains/mars")
+    b = ClusterBelief(model, 2, 2)
+    i = b.add_instance("rock", (0, 0))
+    b.update("F_colour", (0, 0), "dark", instance=i)
+    before = b.to_arrays()
+    with pytest.raises(InferenceError, match="probability zero"):
+        b.update_many("F_colour", [(0, 0), (0, 0)], np.array([0, 2]), instances=[i, i])
+    assert all(np.array_equal(v, b.to_arrays()[k]) for k, v in before.items())

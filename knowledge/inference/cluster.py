@@ -252,8 +252,8 @@ class ClusterBelief(GridViews):
         return int(K.recompute(c, self.logloc, self.head, self.enext, self.ef, self.eslot, self.mh, self.mw,
                                self.fp, p.cdec, self.bel, self.ent, p.tidx, p.ccard, self._tmp[1], self._skc[3]))
 
-    def _run(self, tol: float, max_updates: int) -> tuple[int, int]:
-        """Propagate from the pending factors; returns (status, updates)."""
+    def _run(self, tol: float, max_updates: int, damping: float = 0.0) -> tuple[int, int]:
+        """Propagate from the pending factors (residual schedule); returns (status, updates)."""
         p = self.plan
         pend = [f for f in dict.fromkeys(self._pending)]
         self._pending.clear()
@@ -262,7 +262,7 @@ class ClusterBelief(GridViews):
         self.queue[: len(pend)] = pend
         self.inq[pend] = 1
         status, updates, _ = K.propagate(
-            self.queue, len(pend), self.inq, max_updates, tol, 0.0, self.fh, self.fk, self.fp, self.fkp, self.G,
+            self.queue, len(pend), self.inq, max_updates, tol, damping, self.fh, self.fk, self.fp, self.fkp, self.G,
             self.mh, self.mw, p.win_idx, p.win_w, self.logloc, self.head, self.enext, self.ef, self.eslot, p.cdec,
             self.bel, self.ent, p.tidx, p.ccard, self._skc, self._sw, self._tmp, self._changes)
         self.last_updates = int(updates)
@@ -338,17 +338,21 @@ class ClusterBelief(GridViews):
         self._deferred = 1
         try:
             yield self
-        except BaseException:
+        except BaseException as exc:
             self._deferred = 0
             if snap is not None:
                 self._restore(snap)
+            if isinstance(exc, _Impossible):
+                raise ImpossibleEvidence("the evidence has probability zero given the evidence so far; nothing "
+                                         "was changed") from None
             raise
         self._deferred = 0
         status, _ = self._run(self._tol(), self._cap())
         if status != K.OK:
             if snap is not None:
                 self._restore(snap)
-            raise InferenceError("the evidence has probability zero given the evidence so far; nothing was changed")
+            raise ImpossibleEvidence("the evidence has probability zero given the evidence so far; nothing was "
+                                     "changed")
 
     def _tol(self) -> float:
         return self.trial_tol if self._in_trial else self.tol
@@ -450,15 +454,12 @@ class ClusterBelief(GridViews):
             with self.deferred():
                 for variable, value in readings.items():
                     self._fold(variable, cell, value, instance)
-        except _Impossible:
+        except (_Impossible, ImpossibleEvidence):
             raise self._impossible_error(readings, cell, instance) from None
-        except InferenceError as exc:
-            if "probability zero" in str(exc):
-                raise self._impossible_error(readings, cell, instance) from None
-            raise
         return self.entropy() - h0
 
-    def _impossible_error(self, readings: Mapping[str, Reading], cell: Cell, instance: int | None) -> InferenceError:
+    def _impossible_error(self, readings: Mapping[str, Reading], cell: Cell,
+                          instance: int | None) -> "ImpossibleEvidence":
         parts = []
         for v, val in readings.items():
             var = self.model.variables.get(v)
@@ -467,8 +468,8 @@ class ClusterBelief(GridViews):
                 [float(x) for x in np.ravel(np.asarray(val, dtype=float))])
             inst = instance if var is not None and var.plate != CELL else None
             parts.append(f"{node_name(v, cell, inst)}={shown}")
-        return InferenceError(f"the evidence has probability zero: {', '.join(parts)} is impossible given the "
-                              "evidence so far; nothing was changed")
+        return ImpossibleEvidence(f"the evidence has probability zero: {', '.join(parts)} is impossible given "
+                                  "the evidence so far; nothing was changed")
 
     def _fold(self, variable: str, cell: Cell, value: Reading, instance: int | None) -> None:
         p = self.plan
@@ -520,7 +521,7 @@ class ClusterBelief(GridViews):
                     instances: Sequence[int] | np.ndarray | None = None) -> float:
         """Fold many readings of one variable in (state indices, names or likelihood rows) and
         propagate once; all or nothing."""
-        vals = list(values) if not isinstance(values, np.ndarray) or values.ndim == 1 else list(values)
+        vals = list(values)
         cells = list(cells)
         if len(vals) != len(cells):
             raise InferenceError(f"update_many got {len(cells)} cells but {len(vals)} values")
@@ -581,7 +582,7 @@ class ClusterBelief(GridViews):
             with self.deferred():
                 self.logloc[c] += term - term[np.isfinite(term)].max() if np.any(np.isfinite(term)) else term
                 self._touch_cell(c)
-        except (_Impossible, InferenceError):
+        except (_Impossible, ImpossibleEvidence):
             self._surveys[(plate, cell)] = (n, k)
             raise InferenceError(f"the evidence has probability zero: finding {k + found} instance(s) of '{plate}' "
                                  f"in {n + subcells} searched sub-cells of cell {cell} is impossible given the "
@@ -611,16 +612,7 @@ class ClusterBelief(GridViews):
                     raise InferenceError("loopy belief propagation met evidence of probability zero")
         self._pending.extend(range(self.n_f))
         nf = max(self.n_f, 1)
-        pend = list(dict.fromkeys(self._pending))
-        self._pending.clear()
-        if not pend:
-            return BPResult(0, True, 0.0)
-        self.queue[: len(pend)] = pend
-        self.inq[pend] = 1
-        status, updates, _ = K.propagate(
-            self.queue, len(pend), self.inq, max_iter * nf, tol, float(damping), self.fh, self.fk, self.fp,
-            self.fkp, self.G, self.mh, self.mw, p.win_idx, p.win_w, self.logloc, self.head, self.enext, self.ef,
-            self.eslot, p.cdec, self.bel, self.ent, p.tidx, p.ccard, self._skc, self._sw, self._tmp, self._changes)
+        status, updates = self._run(tol, max_iter * nf, float(damping))
         if status != K.OK:
             raise InferenceError("loopy belief propagation met evidence of probability zero")
         converged = updates < max_iter * nf
@@ -812,3 +804,7 @@ class ClusterBelief(GridViews):
 
 class _Impossible(Exception):
     """Raised inside an update when a cell's evidence became impossible (caught and reported)."""
+
+
+class ImpossibleEvidence(InferenceError):
+    """Evidence of probability zero met while propagating (the belief is left as it was)."""

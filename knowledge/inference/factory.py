@@ -26,8 +26,11 @@ def engine_for(model: KnowledgeModel, engine: str = "auto") -> str:
     """The engine ``new_belief`` uses for ``model``: 'tree' or 'cluster'."""
     if engine not in ENGINES:
         raise KnowledgeError(f"unknown engine '{engine}'; choose one of {', '.join(ENGINES)}")
-    if engine == "auto":
-        return "tree" if unsupported_reason(model) is None else "cluster"
+    if engine == "auto":  # decided once per model (compiling a 1 x 1 plan is not free)
+        cache = model.__dict__.setdefault("_engine_choice", {})
+        if "auto" not in cache:
+            cache["auto"] = "tree" if unsupported_reason(model) is None else "cluster"
+        return str(cache["auto"])
     if engine == "tree":
         why = unsupported_reason(model)
         if why is not None:
