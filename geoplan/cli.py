@@ -310,16 +310,18 @@ def cmd_perceive(args: argparse.Namespace) -> int:
 
 def _figures(args: argparse.Namespace) -> list[str]:
     """The figures ``simulate`` draws: ``--figures`` (comma-separated, ``none``), plus ``--animate``."""
-    from geoplan.report import FIGURES
+    from geoplan.report import DEFAULT_FIGURES, FIGURES
 
     if args.figures is None:
-        chosen = ["truth", "belief", "metrics"]
+        chosen = list(DEFAULT_FIGURES)
     else:
         chosen = [f.strip() for f in args.figures.split(",") if f.strip() and f.strip() != "none"]
+        if "all" in chosen:
+            chosen = [f for f in chosen if f != "all"] + list(FIGURES)
         for f in chosen:
             if f not in FIGURES:
                 raise GeoplanError(f"--figures: unknown figure '{f}'{_did_you_mean(f, FIGURES)} "
-                                   f"(figures: {', '.join(FIGURES)}, or none)")
+                                   f"(figures: {', '.join(FIGURES)}, all or none)")
     if args.animate and "animation" not in chosen:
         chosen.append("animation")
     return [f for f in FIGURES if f in chosen]
@@ -551,7 +553,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     planners = planner_names()  # read from the metadata: nothing imported
     planner_help = f"planner: {', '.join(planners)} (default greedy)"
-    sp = add("simulate", cmd_simulate, "run a simulated mission; write its log and figures", planners_epilog())
+    from geoplan.report import DEFAULT_FIGURES, FIGURE_FILES, FIGURE_HELP
+
+    figures_epilog = ("figures (--figures NAME,NAME; each written to OUTDIR): "
+                      + "; ".join(f"{n} ({FIGURE_FILES[n]}): {h}" for n, h in FIGURE_HELP.items()))
+    sp = add("simulate", cmd_simulate, "run a simulated mission; write its log and figures",
+             planners_epilog() + ". " + figures_epilog)
     sp.add_argument("path", metavar="PATH", help="domain pack (with mission.yaml), mission file or pack name")
     sp.add_argument("--planner", "-p", default="greedy", metavar="NAME", help=planner_help)
     sp.add_argument("--budget", "-b", type=_budget, help="sensing budget (default: the mission file's)")
@@ -561,8 +568,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="folder for mission.json and figures")
     sp.add_argument("--animate", action="store_true", help="also write a GIF of the belief evolving")
     sp.add_argument("--figures", metavar="LIST",
-                    help="figures to draw, comma-separated: truth,belief,metrics,animation or none "
-                         "(default truth,belief,metrics)")
+                    help="figures to draw, comma-separated names (below), all or none "
+                         f"(default {','.join(DEFAULT_FIGURES)})")
     sp.add_argument("--force", action="store_true", help="replace outputs already in OUTDIR")
     sp.add_argument("--explain", action="store_true",
                     help="print each decision's root children (visits, mean reward, UCB) on stderr (mcts)")

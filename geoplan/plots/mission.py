@@ -4,9 +4,13 @@
 
 - :func:`plot_truth`: the true target map beside the map of instances (rocks) coloured by
   their true class (the paper's Fig. 4);
-- :func:`plot_belief`: the final belief (colour = most probable class, opacity = certainty),
-  the rover's path, the camera footprints and the local readings;
-- :func:`plot_metrics`: information gain and accuracy against the budget spent;
+- :func:`plot_belief`: the final belief of each target (colour = most probable class, with
+  an opacity floor) beside its certainty, the rover's path, the outline of the explored
+  cells, the last footprint and the local readings;
+- :func:`plot_errors`: where the most probable class is wrong, and the confusion counts;
+- :func:`plot_metrics`: information gain, entropy left, the paper's accuracy and the share of
+  cells right against the budget spent;
+- :func:`plot_sensors`: readings per sensor and the share of the budget each took;
 - :func:`animate_belief`: a GIF of the belief evolving step by step.
 
 :func:`plot_conventions` draws the axes, headings and footprint conventions of
@@ -43,20 +47,29 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     # figures
-    "plot_truth", "plot_belief", "plot_metrics", "animate_belief", "plot_conventions",
-    "truth_figure", "belief_figure", "metrics_figure", "conventions_figure",
+    "plot_truth", "plot_belief", "plot_errors", "plot_metrics", "plot_sensors", "animate_belief",
+    "plot_conventions", "truth_figure", "belief_figure", "errors_figure", "metrics_figure", "sensors_figure",
+    "conventions_figure",
     # geometry and data behind them
-    "PALETTE", "INSTANCE_PALETTE", "MAX_FRAMES", "FOOTPRINT_GID", "class_colours", "entropy_alpha", "belief_rgba",
-    "instance_class", "camera_footprints", "local_readings", "frame_indices", "score_curves",
-    "heading_vectors", "label_offsets", "class_boundaries", "CameraView", "LocalReading", "ScoreCurves",
+    "PALETTE", "INSTANCE_PALETTE", "MAX_FRAMES", "FOOTPRINT_GID", "EXPLORED_GID", "ERROR_GID", "ALPHA_FLOOR",
+    "class_colours", "entropy_alpha", "belief_rgba", "instance_class", "camera_footprints", "local_readings",
+    "frame_indices", "score_curves", "heading_vectors", "label_offsets", "class_boundaries", "target_names",
+    "error_map", "correct_percent", "confusion", "covered_cells", "mask_outline", "explored_window",
+    "sensor_usage", "CameraView", "LocalReading", "ScoreCurves", "SensorUsage",
 ]
 
 #: Colours of the target's classes (colour-blind safe, in state order; repeated beyond 8).
 PALETTE = ("#E69F00", "#56B4E9", "#009E73", "#CC79A7", "#0072B2", "#D55E00", "#F0E442", "#999999")
 #: Colours of the instances' classes (darker, to stand out as dots on a light ground).
 INSTANCE_PALETTE = ("#4D4D4D", "#1F78B4", "#D62728", "#6A3D9A", "#33A02C", "#FF7F00", "#B15928", "#E7298A")
-#: The gid of the camera footprints' collection in :func:`belief_figure`.
-FOOTPRINT_GID = "camera-footprints"
+#: The gid of the last footprint drawn in :func:`belief_figure` (one per footprint sensor).
+FOOTPRINT_GID = "last-footprint"
+#: The gid of the outline of the explored cells in :func:`belief_figure` and :func:`errors_figure`.
+EXPLORED_GID = "explored-outline"
+#: The gid of the error image of :func:`errors_figure` (one per target).
+ERROR_GID = "error-map"
+#: Least opacity of a class colour in the belief maps (the uniform belief), so that colours never wash out.
+ALPHA_FLOOR = 0.3
 #: Most frames :func:`animate_belief` draws (longer missions are subsampled).
 MAX_FRAMES = 60
 
@@ -66,6 +79,10 @@ _FONT = 9.0
 _PATH_COLOUR = "#222222"
 _FOOTPRINT_COLOUR = "#333333"
 _LOCAL_COLOUR = "#B2182B"
+_EXPLORED_COLOUR = "#111111"
+_WRONG_COLOUR = "#C0392B"
+_RIGHT_COLOUR = "#E8E8E8"
+_SENSOR_PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9")
 _XLABEL = "x (cells, east)"
 _YLABEL = "y (cells, south)"
 
@@ -111,9 +128,11 @@ def entropy_alpha(marginals: np.ndarray) -> np.ndarray:
     return np.clip(1.0 - h / np.log2(k), 0.0, 1.0)
 
 
-def belief_rgba(marginals: np.ndarray, rows: int, cols: int, colours: np.ndarray) -> np.ndarray:
+def belief_rgba(marginals: np.ndarray, rows: int, cols: int, colours: np.ndarray,
+                floor: float = 0.0) -> np.ndarray:
     """The belief map as an RGBA image: the colour of the most probable class, the opacity
-    of :func:`entropy_alpha`.
+    ``floor + (1 - floor) * certainty`` with the certainty of :func:`entropy_alpha` (a floor
+    keeps the class colour readable where the belief is uncertain).
 
     Parameters
     ----------
@@ -128,7 +147,7 @@ def belief_rgba(marginals: np.ndarray, rows: int, cols: int, colours: np.ndarray
     m = np.asarray(marginals, dtype=float).reshape(rows, cols, -1)
     rgba = np.empty((rows, cols, 4))
     rgba[..., :3] = colours[m.argmax(axis=-1)]
-    rgba[..., 3] = entropy_alpha(m)
+    rgba[..., 3] = floor + (1.0 - floor) * entropy_alpha(m)
     return rgba
 
 
@@ -257,13 +276,20 @@ class ScoreCurves:
     gain: np.ndarray
     accuracy: np.ndarray
     sensor: list[str | None]
+    #: the entropy left, in % of the initial entropy (all targets)
+    entropy_left: np.ndarray
+    #: % of the cells whose most probable class is the true one (the first target: the
+    #: mission's history keeps that target's marginals)
+    correct: np.ndarray
 
 
 def score_curves(result: "MissionResult") -> ScoreCurves:
     """Budget spent, information gain and accuracy after each step of ``result.log``.
 
     Step 0 is the prior: nothing spent, no gain, the accuracy of the prior marginals
-    (``result.history[0]``) against the true target map.
+    (``result.history[0]``) against the true target map.  The entropy left is
+    ``100 (H0 - gain) / H0``; the share of cells right is :func:`correct_percent` of each
+    snapshot of ``result.history`` (the first target's marginals).
     """
     log = result.log
     steps = log["steps"]
@@ -273,26 +299,174 @@ def score_curves(result: "MissionResult") -> ScoreCurves:
     gain = np.array([0.0] + [s["information_gain"] for s in steps])
     acc = np.array([acc0] + [s.get("accuracy", np.nan) for s in steps])
     sensor = [None] + [s["observation"].get("sensor") for s in steps]
-    return ScoreCurves(spent, gain, acc, sensor)
+    h0 = float(log.get("initial_entropy", 0.0))
+    left = 100.0 * (h0 - gain) / h0 if h0 > 0 else np.full(len(gain), np.nan)
+    first = target_names(result)[0]
+    truth0 = result.world.truth(first)
+    correct = np.array([correct_percent(m, truth0) for m in result.history]) if result.history else np.full(1, np.nan)
+    return ScoreCurves(spent, gain, acc, sensor, left, correct)
+
+
+def target_names(result: "MissionResult") -> list[str]:
+    """The targets of the mission's belief, in the model's order (the log names one or a list)."""
+    target = result.log.get("target")
+    if target is None:
+        return list(result.belief.targets)
+    return [str(t) for t in target] if isinstance(target, list) else [str(target)]
+
+
+def error_map(marginals: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Where the most probable class is not the true one.
+
+    Parameters
+    ----------
+    marginals : ndarray, shape (rows * cols, K)
+        Target marginals in row-major cell order.
+    truth : ndarray of int, shape (rows, cols)
+        The true class of each cell, indexed ``[y, x]``.
+
+    Returns
+    -------
+    ndarray of bool, shape (rows, cols)
+
+    >>> error_map(np.array([[0.8, 0.2], [0.3, 0.7]]), np.array([[0, 0]])).tolist()
+    [[False, True]]
+    """
+    t = np.asarray(truth)
+    m = np.asarray(marginals, dtype=float).reshape(*t.shape, -1)
+    return np.asarray(m.argmax(axis=-1) != t)
+
+
+def correct_percent(marginals: np.ndarray, truth: np.ndarray) -> float:
+    """The % of cells whose most probable class is the true one (ties: the first state).
+
+    >>> correct_percent(np.array([[0.8, 0.2], [0.3, 0.7]]), np.array([[0, 0]]))
+    50.0
+    """
+    wrong = error_map(marginals, truth)
+    return float(100.0 * (1.0 - wrong.mean())) if wrong.size else float("nan")
+
+
+def confusion(marginals: np.ndarray, truth: np.ndarray, k: int) -> np.ndarray:
+    """Counts of cells by true class (rows) and most probable class (columns), shape (k, k)."""
+    t = np.asarray(truth).reshape(-1)
+    guess = np.asarray(marginals, dtype=float).reshape(t.size, -1).argmax(axis=-1)
+    out = np.zeros((k, k), dtype=np.int64)
+    np.add.at(out, (t, guess), 1)
+    return out
+
+
+def covered_cells(result: "MissionResult", mission: "Mission") -> np.ndarray:
+    """The cells some reading looked at, shape (rows, cols) indexed ``[y, x]``: every cell
+    with a sub-cell inside a footprint (:func:`geoplan.footprint.footprint_subcells` from the
+    pose after the step), every cell a footprint read a cell variable of, and the cell of
+    every local reading."""
+    mask = np.zeros((mission.rows, mission.cols), dtype=bool)
+    for i, obs in enumerate(result.observations):
+        if obs is None or obs.sensor not in mission.sensors:
+            continue
+        spec = mission.sensors[obs.sensor]
+        if spec.kind == "footprint" and spec.footprint is not None:
+            sub = footprint_subcells(result.path[i + 1], spec.footprint, mission.subgrid, mission.rows, mission.cols)
+            mask[sub[:, 1] // mission.subgrid, sub[:, 0] // mission.subgrid] = True
+        for (row, col), _var, _state in obs.cell_readings:
+            mask[row, col] = True
+        if obs.cell_values:
+            mask[obs.cell] = True
+    return mask
+
+
+def mask_outline(mask: np.ndarray) -> np.ndarray:
+    """The outline of the cells in ``mask`` (one line around their union, holes included),
+    as unit segments in cell coordinates, shape (n, 2, 2).
+
+    >>> len(mask_outline(np.array([[True, True], [False, False]])))
+    6
+    """
+    m = np.asarray(mask, dtype=bool)
+    padded = np.pad(m, 1).astype(np.int8)
+    segs = class_boundaries(padded)
+    return segs - 1.0
+
+
+def explored_window(mask: np.ndarray, path: Sequence[Pose], margin: int = 2,
+                    largest: float = 0.5) -> tuple[int, int, int, int] | None:
+    """The cells ``(x0, x1, y0, y1)`` (ends excluded) around the explored cells and the path,
+    ``margin`` cells wider, when that window is at most ``largest`` of the map; None when the
+    whole map should be shown.
+
+    >>> m = np.zeros((10, 10), dtype=bool); m[6:8, 6:9] = True
+    >>> explored_window(m, [Pose(7, 7, 0)])
+    (4, 10, 4, 10)
+    """
+    rows, cols = mask.shape
+    ys, xs = np.nonzero(mask)
+    xs = np.r_[xs, [p.x for p in path]].astype(int)
+    ys = np.r_[ys, [p.y for p in path]].astype(int)
+    if xs.size == 0:
+        return None
+    x0, x1 = max(0, int(xs.min()) - margin), min(cols, int(xs.max()) + 1 + margin)
+    y0, y1 = max(0, int(ys.min()) - margin), min(rows, int(ys.max()) + 1 + margin)
+    if (x1 - x0) * (y1 - y0) > largest * rows * cols:
+        return None
+    return x0, x1, y0, y1
+
+
+@dataclass(frozen=True)
+class SensorUsage:
+    """How a mission spent its budget: per sensor (in the mission's order, those used) the
+    readings taken and the budget they cost; the budget the motions cost on their own."""
+
+    sensors: list[str]
+    readings: list[int]
+    spent: list[float]
+    motion: float
+    budget: float
+
+
+def sensor_usage(result: "MissionResult", mission: "Mission") -> SensorUsage:
+    """Readings per sensor and the budget each took, from the mission log: a step's cost is
+    its sensor's cost (``mission.sensors[name].cost``) plus its motion's (the rest)."""
+    count: dict[str, int] = {}
+    spent: dict[str, float] = {}
+    motion = 0.0
+    for step in result.log["steps"]:
+        name = step["observation"].get("sensor")
+        cost = float(step["cost"])
+        if name is None:
+            motion += cost
+            continue
+        part = float(mission.sensors[name].cost) if name in mission.sensors else cost
+        count[name] = count.get(name, 0) + 1
+        spent[name] = spent.get(name, 0.0) + part
+        motion += cost - part
+    names = [n for n in mission.sensors if n in count] + [n for n in count if n not in mission.sensors]
+    return SensorUsage(names, [count[n] for n in names], [spent[n] for n in names], motion,
+                       float(result.log["budget"]))
 
 
 # --------------------------------------------------------------------------------------
 # drawing helpers
 
 
-def _figure(width: float, height: float) -> "Figure":
+def _figure(width: float, height: float, constrained: bool = False) -> "Figure":
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width, height))
+    fig = Figure(figsize=(width, height), layout="constrained" if constrained else None)
     FigureCanvasAgg(fig)
+    if constrained:
+        fig.get_layout_engine().set(w_pad=0.06, h_pad=0.06, wspace=0.04, hspace=0.06)  # type: ignore[union-attr, call-arg]
     return fig
 
 
-def _map_axes(ax: "Axes", rows: int, cols: int, title: str) -> None:
-    """Cell-coordinate axes: origin upper left, y downwards, equal aspect."""
-    ax.set_xlim(0, cols)
-    ax.set_ylim(rows, 0)
+def _map_axes(ax: "Axes", rows: int, cols: int, title: str,
+              window: tuple[int, int, int, int] | None = None) -> None:
+    """Cell-coordinate axes: origin upper left, y downwards, equal aspect; ``window``
+    ``(x0, x1, y0, y1)`` shows only those cells."""
+    x0, x1, y0, y1 = window if window is not None else (0, cols, 0, rows)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y1, y0)
     ax.set_aspect("equal")
     ax.set_xlabel(_XLABEL, fontsize=_FONT)
     ax.set_ylabel(_YLABEL, fontsize=_FONT)
@@ -301,11 +475,15 @@ def _map_axes(ax: "Axes", rows: int, cols: int, title: str) -> None:
 
 
 def _draw_boundaries(ax: "Axes", grid: np.ndarray, **style: Any) -> Any:
+    return _draw_segments(ax, class_boundaries(grid), **style)
+
+
+def _draw_segments(ax: "Axes", segments: np.ndarray, **style: Any) -> Any:
     from matplotlib.collections import LineCollection
 
     kw: dict[str, Any] = {"colors": "#333333", "linewidths": 0.8, "alpha": 0.7, "zorder": 2}
     kw.update(style)
-    lines = LineCollection(list(class_boundaries(grid)), **kw)
+    lines = LineCollection(list(segments), **kw)
     ax.add_collection(lines)
     return lines
 
@@ -328,10 +506,29 @@ def _class_handles(names: Sequence[str], colours: np.ndarray, marker: bool = Fal
     return [Patch(facecolor=c, edgecolor="none", label=n) for n, c in zip(names, colours)]
 
 
-def _legend_below(ax: "Axes", handles: list[Any], title: str | None = None, ncol: int | None = None) -> None:
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=ncol or len(handles),
-              fontsize=_FONT - 0.5, title=title, title_fontsize=_FONT - 0.5, frameon=False, handlelength=1.2,
-              columnspacing=1.2)
+def _wrap(text: str, width: int = 48) -> str:
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, width)) if len(text) > width else text
+
+
+def _fit_legend(owner: Any, handles: list[Any], fig: "Figure", title: str | None = None, share: float = 0.96,
+                **kw: Any) -> Any:
+    """A legend of ``handles`` on ``owner`` (a figure or axes) in as many columns as fit in
+    ``share`` of the figure's width (labels and title wrapped when one alone is too wide)."""
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    for h in handles:
+        h.set_label(_wrap(str(h.get_label())))
+    style = dict(fontsize=_FONT - 0.5, title=_wrap(title, 70) if title else None, title_fontsize=_FONT - 0.5,
+                 frameon=False, handlelength=1.3, columnspacing=1.2)
+    ncol = int(kw.pop("ncol", len(handles)))
+    style.update(kw)
+    while True:
+        legend = owner.legend(handles=handles, ncol=max(ncol, 1), **style)
+        if ncol <= 1 or legend.get_window_extent(renderer).width <= share * fig.bbox.width:
+            return legend
+        legend.remove()
+        ncol -= 1
 
 
 def _save(fig: "Figure", path: str | Path, dpi: int = _DPI) -> None:
@@ -339,8 +536,12 @@ def _save(fig: "Figure", path: str | Path, dpi: int = _DPI) -> None:
 
 
 def _target(result: "MissionResult", mission: "Mission") -> str:
-    target = result.log.get("target") or mission.model.targets[0]
-    return str(target[0] if isinstance(target, list) else target)  # several targets: the maps show the first
+    return target_names(result)[0]
+
+
+def _which(targets: Sequence[str], t: str) -> str:
+    """How a panel names its target: nothing more when there is one."""
+    return f" ({t}, target {list(targets).index(t) + 1} of {len(targets)})" if len(targets) > 1 else ""
 
 
 # --------------------------------------------------------------------------------------
@@ -348,25 +549,34 @@ def _target(result: "MissionResult", mission: "Mission") -> str:
 
 
 def truth_figure(result: "MissionResult", mission: "Mission") -> "Figure":
-    """The figure of :func:`plot_truth`."""
+    """The figure of :func:`plot_truth`: one panel per target, then the instances."""
+    from matplotlib.lines import Line2D
+
     model = mission.model
-    target = _target(result, mission)
-    tvar = model.variables[target]
-    colours = class_colours(tvar.card)
+    targets = target_names(result)
     rows, cols = mission.rows, mission.cols
-    fig = _figure(10.0, 5.6)
-    fig.subplots_adjust(left=0.07, right=0.98, top=0.92, bottom=0.2, wspace=0.22)
-    ax, bx = fig.subplots(1, 2)
-    ax.imshow(colours[result.world.truth(target)], extent=(0, cols, rows, 0), origin="upper", interpolation="nearest")
-    _draw_obstacles(ax, mission)
-    _map_axes(ax, rows, cols, f"true {target}, {mission.rows} x {mission.cols} cells")
-    _legend_below(ax, _class_handles(tvar.states, colours), title=target)
     found = instance_class(model)
+    has_instances = found is not None and found[0] in result.world.instances
+    n = len(targets) + 1
+    fig = _figure(10.0 if n <= 2 else 4.6 * n, 5.6, constrained=True)
+    axes = list(np.atleast_1d(fig.subplots(1, n)))
+    for ax, target in zip(axes, targets):
+        tvar = model.variables[target]
+        colours = class_colours(tvar.card)
+        ax.imshow(colours[result.world.truth(target)], extent=(0, cols, rows, 0), origin="upper",
+                  interpolation="nearest")
+        _draw_obstacles(ax, mission)
+        _map_axes(ax, rows, cols, f"true {target}, {rows} x {cols} cells")
+        _fit_legend(ax, _class_handles(tvar.states, colours), fig, title=target, share=0.9 / n,
+                    loc="upper center", bbox_to_anchor=(0.5, -0.1))
+    bx = axes[-1]
     bx.set_facecolor("#F4F4F4")
-    if found is None or found[0] not in result.world.instances:
-        bx.text(0.5, 0.5, "the model has no instance plate", ha="center", va="center", transform=bx.transAxes)
+    if not has_instances:
+        bx.text(0.5, 0.5, "the model has no instance plate", ha="center", va="center", transform=bx.transAxes,
+                fontsize=_FONT)
         _map_axes(bx, rows, cols, "instances")
     else:
+        assert found is not None
         plate, var = found
         table = result.world.instances[plate]
         ivar = model.variables[var]
@@ -376,19 +586,18 @@ def truth_figure(result: "MissionResult", mission: "Mission") -> "Figure":
         size = (0.2 * 4.3 * 72.0 / max(rows, cols)) ** 2
         bx.scatter(xy[:, 0], xy[:, 1], s=size, c=icol[table.values[var]], marker="o", linewidths=0,
                    rasterized=True)
-        _draw_boundaries(bx, result.world.truth(target), zorder=3)
+        _draw_boundaries(bx, result.world.truth(targets[0]), zorder=3)
         _draw_obstacles(bx, mission)
         _map_axes(bx, rows, cols, f"{len(table.pos)} {plate} instances by true {var}")
-        from matplotlib.lines import Line2D
-
-        edge = Line2D([], [], color="#333333", lw=0.8, alpha=0.7, label=f"{target} borders")
-        _legend_below(bx, _class_handles(ivar.states, icol, marker=True) + [edge], title=var)
+        edge = Line2D([], [], color="#333333", lw=0.8, alpha=0.7, label=f"{targets[0]} borders")
+        _fit_legend(bx, _class_handles(ivar.states, icol, marker=True) + [edge], fig, title=var, share=0.9 / n,
+                    loc="upper center", bbox_to_anchor=(0.5, -0.1))
     return fig
 
 
 def plot_truth(result: "MissionResult", mission: "Mission", path: str | Path) -> None:
-    """Write the true world: the target map (left) and the instances coloured by their true
-    class (right), on the same cell axes (the paper's Fig. 4)."""
+    """Write the true world: the target map (one per target) and the instances coloured by
+    their true class, on the same cell axes (the paper's Fig. 4)."""
     _save(truth_figure(result, mission), path)
 
 
@@ -421,79 +630,141 @@ def _footprint_collection(corners: Sequence[np.ndarray], lw: float = 0.6, alpha:
                           linewidths=lw, alpha=alpha, zorder=4)
 
 
-def _certainty_key(ax: "Axes", names: Sequence[str], colours: np.ndarray) -> None:
-    """A key of colour (class) against opacity (certainty)."""
-    n = 64
-    img = np.ones((len(names), n, 4))
-    img[..., :3] = colours[:, None, :]
-    img[..., 3] = np.linspace(0.0, 1.0, n)[None, :]
-    ax.imshow(img, extent=(0, 1, len(names), 0), aspect="auto", interpolation="nearest")
-    ax.set_yticks(np.arange(len(names)) + 0.5)
-    ax.set_yticklabels(names, fontsize=_FONT - 0.5)
-    ax.set_xticks([0, 0.5, 1])
-    ax.set_xticklabels(["0", "0.5", "1"], fontsize=_FONT - 1)
-    ax.set_xlabel("certainty 1 - H/H$_{max}$", fontsize=_FONT - 0.5)
-    ax.set_title("most probable class", fontsize=_FONT)
-    ax.tick_params(length=2)
+def _explored_handle() -> Any:
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], color=_EXPLORED_COLOUR, lw=1.6, label="explored cells (outline)")
+
+
+def _draw_explored(ax: "Axes", mask: np.ndarray) -> None:
+    if mask.any():
+        _draw_segments(ax, mask_outline(mask), colors=_EXPLORED_COLOUR, linewidths=1.6, alpha=0.95,
+                       zorder=4).set_gid(EXPLORED_GID)
 
 
 def belief_figure(result: "MissionResult", mission: "Mission") -> "Figure":
-    """The figure of :func:`plot_belief`."""
+    """The figure of :func:`plot_belief`: per target, the most probable class (left) and the
+    certainty (right); the path, the explored cells' outline and the last footprint."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     model = mission.model
-    target = _target(result, mission)
-    tvar = model.variables[target]
-    colours = class_colours(tvar.card)
+    targets = target_names(result)
     rows, cols = mission.rows, mission.cols
-    marg = result.history[-1] if result.history else result.belief.marg
-    fig = _figure(10.0, 6.6)
-    ax = fig.add_axes((0.07, 0.08, 0.58, 0.82))
-    kx = fig.add_axes((0.8, 0.72, 0.15, 0.14))
-    ax.imshow(belief_rgba(marg, rows, cols, colours), extent=(0, cols, rows, 0), origin="upper",
-              interpolation="nearest")
-    _draw_obstacles(ax, mission)
-    _draw_boundaries(ax, result.world.truth(target), linestyles=(0, (2, 2)), colors="#777777", linewidths=0.7)
+    mask = covered_cells(result, mission)
+    window = explored_window(mask, result.path)
     views = camera_footprints(result, mission)
-    handles: list[Any] = [Line2D([], [], color="#777777", lw=0.7, ls=(0, (2, 2)), label=f"true {target} borders")]
-    if views:
-        ax.add_collection(_footprint_collection([v.corners for v in views])).set_gid(FOOTPRINT_GID)
-        handles.append(Patch(facecolor="none", edgecolor=_FOOTPRINT_COLOUR, alpha=0.6, lw=0.8,
-                             label=f"{'/'.join(n for n, sp in mission.sensors.items() if sp.kind == 'footprint')} "
-                                   f"footprint ({len(views)})"))
-    handles += _draw_path(ax, result.path)
     readings = local_readings(result, mission)
-    _map_axes(ax, rows, cols, f"belief of {target} after {result.log['final']['steps']} steps")
+    wx, wy = (window[1] - window[0], window[3] - window[2]) if window is not None else (cols, rows)
+    # two maps of about 4 inches side by side; their height by the window's shape, plus the
+    # titles, labels and the class legend of each row
+    row_height = float(np.clip(3.7 * wy / wx, 1.6, 6.0)) + 1.5
+    fig = _figure(10.0, 0.6 + row_height * len(targets), constrained=True)
+    grid = np.array(fig.subplots(len(targets), 2, squeeze=False))
+    where = "" if window is None else (f", cells x {window[0]}-{window[1] - 1}, y {window[2]}-{window[3] - 1} "
+                                       f"of {rows} x {cols}")
+    handles: list[Any] = []
+    for i, target in enumerate(targets):
+        ax, cx = grid[i]
+        tvar = model.variables[target]
+        colours = class_colours(tvar.card)
+        marg = result.belief.marginals_flat(target)
+        ax.imshow(belief_rgba(marg, rows, cols, colours, ALPHA_FLOOR), extent=(0, cols, rows, 0), origin="upper",
+                  interpolation="nearest")
+        cert = entropy_alpha(np.asarray(marg, dtype=float).reshape(rows, cols, -1))
+        image = cx.imshow(cert, extent=(0, cols, rows, 0), origin="upper", interpolation="nearest", cmap="viridis",
+                          vmin=0.0, vmax=1.0)
+        for a in (ax, cx):
+            _draw_obstacles(a, mission)
+            _draw_boundaries(a, result.world.truth(target), linestyles=(0, (2, 2)), colors="#555555",
+                             linewidths=0.7)
+            _draw_explored(a, mask)
+        bar = fig.colorbar(image, cax=cx.inset_axes((1.04, 0.0, 0.045, 1.0)))
+        bar.set_label("certainty 1 - H/H$_{max}$ (0 uniform, 1 sure)", fontsize=_FONT - 0.5)
+        bar.ax.tick_params(labelsize=_FONT - 1)
+        _map_axes(ax, rows, cols, f"most probable {target}{where}", window)
+        _map_axes(cx, rows, cols, f"certainty of {target}", window)
+        fade = f"faded where uncertain: opacity {ALPHA_FLOOR:g} + {1 - ALPHA_FLOOR:g} x certainty"
+        _fit_legend(ax, _class_handles(tvar.states, colours), fig, title=f"most probable {target} ({fade})",
+                    share=0.45, loc="upper center", bbox_to_anchor=(0.5, -0.09))
+        if i == 0:
+            handles.append(Line2D([], [], color="#555555", lw=0.7, ls=(0, (2, 2)), label=f"true {target} borders"))
+            handles.append(_explored_handle())
+            last = {}
+            for v in views:
+                last[result.observations[v.step - 1].sensor] = v  # type: ignore[union-attr]
+            if last:
+                coll = _footprint_collection([v.corners for v in last.values()], lw=1.2, alpha=0.9)
+                coll.set_facecolor((1.0, 1.0, 1.0, 0.25))
+                coll.set_gid(FOOTPRINT_GID)
+                ax.add_collection(coll)
+                handles.append(Patch(facecolor=(1.0, 1.0, 1.0, 0.25), edgecolor=_FOOTPRINT_COLOUR, lw=1.2,
+                                     label=f"last {'/'.join(last)} footprint (of {len(views)})"))
+            handles += _draw_path(ax, result.path)
+        else:
+            _draw_path(ax, result.path, arrows=False)
+        xy = np.array([(p.x + 0.5, p.y + 0.5) for p in result.path])
+        cx.plot(xy[:, 0], xy[:, 1], color="white", lw=0.9, alpha=0.8, zorder=5)
+    fig.canvas.draw()  # settle the layout: the local labels are placed in display space
+    fig.set_layout_engine("none")
+    ax0 = grid[0][0]
     if readings:
         ends = [(result.path[0].x + 0.5, result.path[0].y + 0.5), (result.path[-1].x + 0.5, result.path[-1].y + 0.5)]
-        _draw_local(ax, readings, ends)
+        omitted = _draw_local(ax0, readings, ends)
         for sensor in dict.fromkeys(r.sensor for r in readings):
             mine = [r for r in readings if r.sensor == sensor]
             names = ", ".join(dict.fromkeys(t.split("=")[0] for r in mine for t in r.text.split(", ")))
+            note = f"; {omitted} labels left out for room" if omitted else ""
             handles.append(Line2D([], [], ls="none", marker="D", ms=6, mfc=_LOCAL_COLOUR, mec="white",
-                                  label=f"{sensor} reading ({len(mine)}), labelled {names}"))
+                                  label=f"{sensor} reading ({len(mine)}), labelled {names}{note}"))
     log = result.log
     f = log["final"]
-    fig.suptitle(f"{log['planner']} planner, seed {log['seed']}: information gain {f['information_gain']:.1f} bits, "
-                 f"accuracy {f['accuracy']:.1f} (uniform {f['uniform_accuracy']:.1f})", fontsize=_FONT + 2)
-    _certainty_key(kx, tvar.states, colours)
-    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.69, 0.6), fontsize=_FONT, frameon=False)
+    fig.suptitle(f"{log['planner']} planner, seed {log['seed']}, {f['steps']} steps: information gain "
+                 f"{f['information_gain']:.1f} bits, accuracy {f['accuracy']:.1f} (uniform "
+                 f"{f['uniform_accuracy']:.1f})", fontsize=_FONT + 2)
+    _bottom_legend(fig, handles)
     return fig
 
 
+def _bottom_legend(fig: "Figure", handles: list[Any]) -> None:
+    """A figure legend in the space below the axes, the axes raised to make room (the layout
+    is fixed: call after it has been drawn once)."""
+    legend = _fit_legend(fig, handles, fig, loc="lower center", bbox_to_anchor=(0.5, 0.005))
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    height = legend.get_window_extent(renderer).height / fig.bbox.height + 0.01
+    # what the axes (with their labels and legends) take from the bottom of the canvas
+    boxes = [a.get_tightbbox(renderer) for a in fig.axes]
+    low = min(b.y0 for b in boxes if b is not None) / fig.bbox.height
+    lift = height - low
+    if lift > 0:
+        w, h = fig.get_size_inches()
+        fig.set_size_inches(w, h * (1 + lift))
+        for a in fig.axes:
+            p = a.get_position()
+            a.set_position((p.x0, (p.y0 + lift) / (1 + lift), p.width, p.height / (1 + lift)))
+        for t in fig.texts:
+            if t is getattr(fig, "_suptitle", None):
+                x, y = t.get_position()
+                t.set_position((x, 1 - (1 - y) / (1 + lift)))
+
+
 def plot_belief(result: "MissionResult", mission: "Mission", path: str | Path) -> None:
-    """Write the final belief (colour = most probable class, opacity = 1 - H/H_max) with the
-    true target borders, the rover's path and headings, every camera footprint and every
-    local reading labelled with the state read."""
+    """Write the final belief of each target: colour = most probable class (opacity
+    ``ALPHA_FLOOR + (1 - ALPHA_FLOOR) x certainty``) beside the certainty ``1 - H/H_max``
+    with a colour bar, both zoomed to the explored cells when they are a small part of the
+    map; the true borders, the explored cells' outline, the last footprint, the path and
+    headings, and the local readings labelled with the states read."""
     _save(belief_figure(result, mission), path)
 
 
 def label_offsets(anchors: np.ndarray, sizes: np.ndarray, avoid: np.ndarray, clear: float = 5.0,
-                  gap: float = 4.0) -> np.ndarray:
+                  gap: float = 4.0, bounds: tuple[float, float, float, float] | None = None) -> np.ndarray:
     """Where to put a text box beside each anchor so that the boxes overlap neither each
-    other nor the points to ``avoid`` (the first free of six places: right above, right
-    below, left above, left below, above, below; the first one when none is free).
+    other nor the points to ``avoid`` nor leave ``bounds``: the first free place of six near
+    ones (right above, right below, left above, left below, above, below), then of rings
+    farther out; NaN when none is free (the label is left out).
 
     All in points, y upwards (display orientation).
 
@@ -505,100 +776,265 @@ def label_offsets(anchors: np.ndarray, sizes: np.ndarray, avoid: np.ndarray, cle
         Width and height of each label.
     avoid : ndarray, shape (m, 2)
         Points (markers) no label may cover, each a square of half-side ``clear``.
+    bounds : (x0, y0, x1, y1), optional
+        The box every label must stay inside.
 
     Returns
     -------
     ndarray, shape (n, 2)
-        Offset of each label's lower-left corner from its anchor.
+        Offset of each label's lower-left corner from its anchor (NaN: no room).
 
     >>> label_offsets(np.array([[0.0, 0.0]]), np.array([[10.0, 5.0]]), np.array([[8.0, 6.0]])).tolist()
     [[4.0, -9.0]]
     """
     boxes: list[np.ndarray] = [np.array([p[0] - clear, p[1] - clear, p[0] + clear, p[1] + clear])
                                for p in np.asarray(avoid, dtype=float).reshape(-1, 2)]
-    out = np.zeros((len(anchors), 2))
+    out = np.full((len(anchors), 2), np.nan)
     for i, ((x, y), (w, h)) in enumerate(zip(np.asarray(anchors, dtype=float), np.asarray(sizes, dtype=float))):
         cands = [(gap, gap), (gap, -gap - h), (-gap - w, gap), (-gap - w, -gap - h), (-w / 2, gap + clear),
                  (-w / 2, -gap - clear - h)]
-        choice = cands[0]
+        for r in (2.0, 3.5, 5.0):
+            d = gap * r
+            cands += [(d, -h / 2), (-d - w, -h / 2), (-w / 2, d + clear), (-w / 2, -d - clear - h),
+                      (d, d), (d, -d - h), (-d - w, d), (-d - w, -d - h)]
         for dx, dy in cands:
             box = np.array([x + dx, y + dy, x + dx + w, y + dy + h])
+            if bounds is not None and not (box[0] >= bounds[0] and box[1] >= bounds[1] and box[2] <= bounds[2]
+                                           and box[3] <= bounds[3]):
+                continue
             if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in boxes):
-                choice = (dx, dy)
+                out[i] = (dx, dy)
+                boxes.append(box)
                 break
-        out[i] = choice
-        boxes.append(np.array([x + choice[0], y + choice[1], x + choice[0] + w, y + choice[1] + h]))
     return out
 
 
-def _draw_local(ax: "Axes", readings: Sequence[LocalReading], avoid: Sequence[tuple[float, float]] = ()) -> None:
+def _draw_local(ax: "Axes", readings: Sequence[LocalReading], avoid: Sequence[tuple[float, float]] = ()) -> int:
     """Markers at the cells of local readings, each cell labelled once with every reading
-    taken there (in step order), the labels placed clear of each other and of ``avoid``
-    (data coordinates)."""
+    taken there (in step order), the labels placed clear of each other, of the markers and of
+    ``avoid`` (data coordinates), inside the axes; returns how many labels found no room.
+
+    The sizes of the labels are measured with the renderer (the layout must be fixed)."""
+    from matplotlib.text import Text
+
     xy = np.array([r.xy for r in readings])
     ax.plot(xy[:, 0], xy[:, 1], ls="none", marker="D", ms=6, mfc=_LOCAL_COLOUR, mec="white", mew=0.8, zorder=8)
+    x0, x1 = sorted(ax.get_xlim())
+    y0, y1 = sorted(ax.get_ylim())
     by_cell: dict[tuple[float, float], list[str]] = {}
     for r in readings:
-        by_cell.setdefault(r.xy, []).append(r.text.split("=", 1)[-1] if r.text.count("=") == 1 else r.text)
+        if x0 <= r.xy[0] <= x1 and y0 <= r.xy[1] <= y1:
+            by_cell.setdefault(r.xy, []).append(r.text.split("=", 1)[-1] if r.text.count("=") == 1 else r.text)
+    if not by_cell:
+        return 0
     texts = [", ".join(t) for t in by_cell.values()]
     font = _FONT - 1.5
-    ax.apply_aspect()
-    to_pt = 72.0 / ax.figure.dpi
+    fig = ax.figure
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    to_pt = 72.0 / fig.dpi
+    pad = 2.0  # points around each label (its white box)
+    sizes = []
+    for t in texts:
+        probe = Text(0, 0, t, fontsize=font, fontweight="bold", figure=fig)  # type: ignore[arg-type]
+        e = probe.get_window_extent(renderer)
+        sizes.append((e.width * to_pt + 2 * pad, e.height * to_pt + 2 * pad))
     anchors = ax.transData.transform(np.array(list(by_cell), dtype=float).reshape(-1, 2)) * to_pt
     others = ax.transData.transform(np.vstack([xy, np.asarray(avoid, dtype=float).reshape(-1, 2)])) * to_pt
-    sizes = np.array([(0.62 * font * len(t) + 2.0, font * 1.25) for t in texts]).reshape(-1, 2)
-    offsets = label_offsets(anchors, sizes, others)
+    box = ax.get_window_extent(renderer)
+    bounds = (box.x0 * to_pt + 1, box.y0 * to_pt + 1, box.x1 * to_pt - 1, box.y1 * to_pt - 1)
+    offsets = label_offsets(anchors, np.array(sizes).reshape(-1, 2), others, bounds=bounds)
+    omitted = 0
     for (x, y), text, off in zip(by_cell, texts, offsets):
-        ax.annotate(text, (x, y), xytext=(float(off[0]), float(off[1])), textcoords="offset points", fontsize=font,
-                    color=_LOCAL_COLOUR, zorder=9, fontweight="bold", ha="left", va="bottom",
-                    bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.8))
+        if np.isnan(off).any():
+            omitted += 1
+            continue
+        note = ax.annotate(text, (x, y), xytext=(float(off[0]) + pad, float(off[1]) + pad),
+                           textcoords="offset points", fontsize=font, color=_LOCAL_COLOUR, zorder=9,
+                           fontweight="bold", ha="left", va="bottom",
+                           bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.8))
+        note.set_in_layout(False)
+    return omitted
+
+
+def errors_figure(result: "MissionResult", mission: "Mission") -> "Figure":
+    """The figure of :func:`plot_errors`: per target, the cells whose most probable class is
+    wrong (left, the whole map) and the counts of true against most probable class (right)."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    model = mission.model
+    targets = target_names(result)
+    rows, cols = mission.rows, mission.cols
+    mask = covered_cells(result, mission)
+    fig = _figure(10.0, 0.8 + 5.0 * len(targets), constrained=True)
+    grid = np.array(fig.subplots(len(targets), 2, squeeze=False, gridspec_kw={"width_ratios": [1.35, 1.0]}))
+    for i, target in enumerate(targets):
+        ax, cx = grid[i]
+        tvar = model.variables[target]
+        marg = result.belief.marginals_flat(target)
+        truth = result.world.truth(target)
+        wrong = error_map(marg, truth)
+        n_wrong = int(wrong.sum())
+        cmap = ListedColormap([_RIGHT_COLOUR, _WRONG_COLOUR])
+        ax.imshow(wrong.astype(int), extent=(0, cols, rows, 0), origin="upper", interpolation="nearest", cmap=cmap,
+                  vmin=0, vmax=1).set_gid(ERROR_GID)
+        _draw_obstacles(ax, mission)
+        _draw_explored(ax, mask)
+        _draw_boundaries(ax, truth, linestyles=(0, (2, 2)), colors="#555555", linewidths=0.7)
+        inside = int((wrong & mask).sum())
+        _map_axes(ax, rows, cols, f"where the most probable {target} is wrong{_which(targets, target)}")
+        share = 100.0 * n_wrong / max(wrong.size, 1)
+        handles = [Patch(facecolor=_WRONG_COLOUR, label=f"wrong: {n_wrong} of {wrong.size} cells ({share:.1f}%), "
+                                                        f"{inside} of them explored"),
+                   Patch(facecolor=_RIGHT_COLOUR, edgecolor="#999999", lw=0.5, label="right"),
+                   _explored_handle()]
+        from matplotlib.lines import Line2D
+
+        handles.append(Line2D([], [], color="#555555", lw=0.7, ls=(0, (2, 2)), label=f"true {target} borders"))
+        _fit_legend(ax, handles, fig, share=0.55, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.09))
+        counts = confusion(marg, truth, tvar.card)
+        cx.imshow(counts, cmap="Greys", interpolation="nearest", vmin=0, vmax=max(int(counts.max()), 1) * 1.6)
+        for (r, c), v in np.ndenumerate(counts):
+            cx.text(c, r, str(v), ha="center", va="center", fontsize=_FONT - (0 if tvar.card <= 5 else 2),
+                    color=_WRONG_COLOUR if r != c and v else "black", fontweight="bold" if r == c else "normal")
+        cx.set_xticks(range(tvar.card))
+        cx.set_yticks(range(tvar.card))
+        cx.set_xticklabels(tvar.states, fontsize=_FONT - 1, rotation=30 if tvar.card > 2 else 0, ha="right"
+                           if tvar.card > 2 else "center")
+        cx.set_yticklabels(tvar.states, fontsize=_FONT - 1)
+        cx.set_xlabel(f"most probable {target}", fontsize=_FONT)
+        cx.set_ylabel(f"true {target}", fontsize=_FONT)
+        cx.set_title(f"cells by true and most probable {target}\n{100 - share:.1f}% right", fontsize=_FONT + 1)
+        cx.tick_params(length=2)
+    log = result.log
+    fig.suptitle(f"{log['planner']} planner, seed {log['seed']}, {log['final']['steps']} steps: errors of the "
+                 f"final belief", fontsize=_FONT + 2)
+    return fig
+
+
+def plot_errors(result: "MissionResult", mission: "Mission", path: str | Path) -> None:
+    """Write where the most probable class of the final belief is wrong (each target), with
+    the outline of the explored cells, beside the counts of cells by true and most probable class."""
+    _save(errors_figure(result, mission), path)
+
+
+def _sensor_colours(names: Sequence[str]) -> dict[str, np.ndarray]:
+    return dict(zip(names, class_colours(len(names), _SENSOR_PALETTE)))
 
 
 def metrics_figure(result: "MissionResult", mission: "Mission") -> "Figure":
     """The figure of :func:`plot_metrics`."""
+    from matplotlib.lines import Line2D
+
     sc = score_curves(result)
     log = result.log
+    targets = target_names(result)
     names = [n for n in mission.sensors if any(s == n for s in sc.sensor)]
-    mcol = {n: c for n, c in zip(names, class_colours(len(names), ("#0072B2", "#B2182B", "#009E73", "#E69F00")))}
-    fig = _figure(10.0, 4.6)
-    fig.subplots_adjust(left=0.07, right=0.98, top=0.86, bottom=0.14, wspace=0.25)
-    ax, bx = fig.subplots(1, 2)
-    for a, y, label in ((ax, sc.gain, "information gain (bits)"), (bx, sc.accuracy, "accuracy (sum of P(true class))")):
-        a.plot(sc.spent, y, color=_PATH_COLOUR, lw=1.2, zorder=2)
-        a.plot(sc.spent[:1], y[:1], ls="none", marker="o", ms=5, mfc="white", mec=_PATH_COLOUR, label="prior",
-               clip_on=False, zorder=3)
+    mcol = _sensor_colours(names)
+    fig = _figure(10.0, 7.4, constrained=True)
+    panels = np.array(fig.subplots(2, 2)).reshape(-1)
+    n_cells = log["grid"][0] * log["grid"][1]
+    h0 = float(log.get("initial_entropy", 0.0))
+    first = targets[0] if len(targets) > 1 else ""
+    series = (
+        (sc.gain, "information gain (bits)", "information gain"),
+        (sc.entropy_left, "entropy left (% of the initial)", f"entropy left (initial {h0:.0f} bits = 100%)"),
+        (sc.accuracy, "sum over cells of P(true class)", f"accuracy, the paper's score ({n_cells * len(targets)} "
+                                                         "cells)"),
+        (sc.correct, f"cells whose most probable {targets[0]} is right (%)",
+         f"cells right{' (' + first + ', the first target)' if first else ''}"),
+    )
+    for a, (y, label, title) in zip(panels, series):
+        a.plot(sc.spent[:len(y)], y, color=_PATH_COLOUR, lw=1.2, zorder=2)
+        a.plot(sc.spent[:1], y[:1], ls="none", marker="o", ms=5, mfc="white", mec=_PATH_COLOUR, clip_on=False,
+               zorder=3)
         for n in names:
-            sel = np.array([s == n for s in sc.sensor])
-            a.plot(sc.spent[sel], y[sel], ls="none", marker="o", ms=3.5, color=mcol[n], label=f"after a {n} reading",
-                   zorder=3)
+            sel = np.array([s == n for s in sc.sensor])[:len(y)]
+            a.plot(sc.spent[:len(y)][sel], y[sel], ls="none", marker="o", ms=3.5, color=mcol[n], zorder=3)
         a.set_xlabel("budget spent", fontsize=_FONT)
         a.set_ylabel(label, fontsize=_FONT)
+        a.set_title(title, fontsize=_FONT + 1)
         a.set_xlim(0, max(float(log["budget"]), float(sc.spent.max()), 1e-9))
         a.grid(True, lw=0.4, alpha=0.5)
         a.tick_params(labelsize=_FONT - 1)
         a.ticklabel_format(axis="y", useOffset=False, style="plain")  # no offset text above the axes
     uni = log["final"].get("uniform_accuracy")
+    handles = [Line2D([], [], ls="none", marker="o", ms=5, mfc="white", mec=_PATH_COLOUR, label="prior")]
+    handles += [Line2D([], [], ls="none", marker="o", ms=4, color=mcol[n], label=f"after a {n} reading")
+                for n in names]
     if uni is not None:
-        bx.axhline(uni, color="#666666", ls="--", lw=1.0, label="uniform belief", zorder=1)
-    ax.set_title("information gain", fontsize=_FONT + 1)
-    bx.set_title(f"accuracy ({log['grid'][0] * log['grid'][1]} cells)", fontsize=_FONT + 1)
-    ax.legend(fontsize=_FONT - 0.5, loc="upper left", frameon=False)
-    bx.legend(fontsize=_FONT - 0.5, loc="upper left", frameon=False)
+        panels[2].axhline(uni, color="#666666", ls="--", lw=1.0, zorder=1)
+        handles.append(Line2D([], [], color="#666666", ls="--", lw=1.0, label="uniform belief (accuracy)"))
     fig.suptitle(f"{log['mission']}: {log['planner']} planner, seed {log['seed']}, budget {log['budget']:g}",
                  fontsize=_FONT + 2)
+    fig.canvas.draw()
+    fig.set_layout_engine("none")
+    _bottom_legend(fig, handles)
     return fig
 
 
 def plot_metrics(result: "MissionResult", mission: "Mission", path: str | Path) -> None:
-    """Write information gain (bits) and accuracy against the budget spent, one panel each,
-    with the accuracy of the uniform belief dashed."""
+    """Write information gain (bits), entropy left (% of the initial), the paper's accuracy
+    (sum of P(true class), the uniform belief's dashed) and the % of cells whose most
+    probable class is right, against the budget spent; the legend below the panels."""
     _save(metrics_figure(result, mission), path)
+
+
+def sensors_figure(result: "MissionResult", mission: "Mission") -> "Figure":
+    """The figure of :func:`plot_sensors`."""
+    use = sensor_usage(result, mission)
+    log = result.log
+    fig = _figure(10.0, 4.2, constrained=True)
+    ax, bx = fig.subplots(1, 2)
+    colours = _sensor_colours(use.sensors)
+    if not use.sensors:
+        ax.text(0.5, 0.5, "no readings", ha="center", va="center", transform=ax.transAxes, fontsize=_FONT)
+    ax.bar(range(len(use.sensors)), use.readings, color=[colours[n] for n in use.sensors], width=0.6)
+    for k, v in enumerate(use.readings):
+        ax.text(k, v, f"{v}", ha="center", va="bottom", fontsize=_FONT)
+    ax.set_xticks(range(len(use.sensors)))
+    ax.set_xticklabels(use.sensors, fontsize=_FONT)
+    ax.set_ylim(0, max(use.readings, default=1) * 1.18 + 0.5)
+    ax.set_xlim(-0.6, max(len(use.sensors), 1) - 0.4)
+    ax.set_ylabel("readings", fontsize=_FONT)
+    ax.set_title(f"readings per sensor ({sum(use.readings)} in {len(log['steps'])} steps)", fontsize=_FONT + 1)
+    ax.tick_params(labelsize=_FONT - 1)
+    labels = [*use.sensors, "motions"]
+    spent = [*use.spent, use.motion]
+    bar_colours = [colours[n] for n in use.sensors] + [np.array([0.6, 0.6, 0.6])]
+    total = max(use.budget, 1e-12)
+    if use.motion <= 0:  # the motions cost nothing: no bar of them
+        labels, spent, bar_colours = labels[:-1], spent[:-1], bar_colours[:-1]
+    if not labels:
+        bx.text(0.5, 0.5, "nothing spent", ha="center", va="center", transform=bx.transAxes, fontsize=_FONT)
+    shares = [100.0 * s / total for s in spent]
+    bx.barh(range(len(labels)), shares, color=bar_colours, height=0.6)
+    top = max(shares, default=0.0)
+    for k, (s, p) in enumerate(zip(spent, shares)):
+        bx.text(p + top * 0.02 + 0.5, k, f"{s:g} ({p:.0f}%)", va="center", ha="left", fontsize=_FONT)
+    bx.set_yticks(range(len(labels)))
+    bx.set_yticklabels(labels, fontsize=_FONT)
+    bx.set_ylim(max(len(labels), 1) - 0.4, -0.6)
+    bx.set_xlim(0, max(top * 1.45, 10.0))
+    bx.set_xlabel(f"% of the budget ({use.budget:g})", fontsize=_FONT)
+    left = use.budget - sum(spent)
+    bx.set_title(f"share of the budget: spent {sum(spent):g}, left {left:g}", fontsize=_FONT + 1)
+    bx.tick_params(labelsize=_FONT - 1)
+    fig.suptitle(f"{log['mission']}: {log['planner']} planner, seed {log['seed']}: what each sensor took",
+                 fontsize=_FONT + 2)
+    return fig
+
+
+def plot_sensors(result: "MissionResult", mission: "Mission", path: str | Path) -> None:
+    """Write the readings each sensor took and the share of the budget each took (its own
+    cost per reading; the motions' cost apart)."""
+    _save(sensors_figure(result, mission), path)
 
 
 def animate_belief(result: "MissionResult", mission: "Mission", path: str | Path,
                    max_frames: int = MAX_FRAMES, fps: int = 5) -> None:
     """A GIF of the belief after each step (subsampled to ``max_frames``), with the path so
-    far, the current pose and the footprints read so far; the last frame is held."""
+    far, the current pose and the last three footprints read; the last frame is held."""
     from matplotlib.animation import PillowWriter
 
     target = _target(result, mission)
@@ -612,9 +1048,9 @@ def animate_belief(result: "MissionResult", mission: "Mission", path: str | Path
     fig = _figure(5.4, 6.0)
     ax = fig.add_axes((0.12, 0.16, 0.84, 0.76))
     fig.legend(handles=_class_handles(tvar.states, colours), loc="lower center", ncol=tvar.card, frameon=False,
-               fontsize=_FONT - 0.5, bbox_to_anchor=(0.54, 0.0), title=f"most probable {target}; faint = uncertain",
+               fontsize=_FONT - 0.5, bbox_to_anchor=(0.54, 0.0), title=f"most probable {target}; faded = uncertain",
                title_fontsize=_FONT - 0.5)
-    image = ax.imshow(belief_rgba(result.history[0], rows, cols, colours), extent=(0, cols, rows, 0), origin="upper",
+    image = ax.imshow(belief_rgba(result.history[0], rows, cols, colours, ALPHA_FLOOR), extent=(0, cols, rows, 0), origin="upper",
                       interpolation="nearest")
     _draw_obstacles(ax, mission)
     _map_axes(ax, rows, cols, "")
@@ -634,9 +1070,9 @@ def animate_belief(result: "MissionResult", mission: "Mission", path: str | Path
     with writer.saving(fig, str(path), dpi=_GIF_DPI):
         for k in list(frames) + [int(frames[-1])] * fps:
             k = int(k)
-            image.set_data(belief_rgba(result.history[k], rows, cols, colours))
+            image.set_data(belief_rgba(result.history[k], rows, cols, colours, ALPHA_FLOOR))
             line.set_data(xy[:k + 1, 0], xy[:k + 1, 1])
-            fps_coll.set_verts([v.corners for v in views if v.step <= k])
+            fps_coll.set_verts([v.corners for v in views if v.step <= k][-3:])  # the last three read
             last = [v for v in views if v.step == k]
             current.set_xy(last[0].corners if last else np.zeros((0, 2)))
             seen = [r.xy for r in readings if r.step <= k]
