@@ -29,13 +29,14 @@ from knowledge.names import node_name
 if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
     from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
     from matplotlib.patches import Patch
 
     from knowledge.compiler import TiledNetwork
 
 __all__ = [
     # drawing
-    "draw_network", "MAX_GRID", "SUFFIXES",
+    "draw_network", "network_figure", "MAX_GRID", "SUFFIXES",
     # geometry of the template figure
     "layout", "node_sizes", "node_label", "plate_boxes", "bend", "Box", "Shape",
     # geometry of the tiled figure
@@ -544,6 +545,15 @@ def draw_network(model: KnowledgeModel, path: str | Path, grid: tuple[int, int] 
     """
     out = Path(path)
     fmt = _check_output(out)
+    fig = network_figure(model, grid)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    metadata = {"Date": None} if fmt == "svg" else {"Software": None}
+    fig.savefig(out, format=fmt, dpi=_DPI, metadata=metadata)
+    return out
+
+
+def network_figure(model: KnowledgeModel, grid: tuple[int, int] | None = None) -> "Figure":
+    """The figure of :func:`draw_network`: the template, or the tiling over ``grid``."""
     shape = _check_grid(grid) if grid is not None else None
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -560,10 +570,7 @@ def draw_network(model: KnowledgeModel, path: str | Path, grid: tuple[int, int] 
     ax.set_xlim(extent.x0, extent.x1)
     ax.set_ylim(extent.y0, extent.y1)
     fig.set_size_inches(extent.width, extent.height)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    metadata = {"Date": None} if fmt == "svg" else {"Software": None}
-    fig.savefig(out, format=fmt, dpi=_DPI, metadata=metadata)
-    return out
+    return fig
 
 
 # -- drawing the template --------------------------------------------------------------
@@ -602,6 +609,8 @@ def _draw_template_edges(ax: "Axes", model: KnowledgeModel, pos: dict[str, tuple
     """
     shapes = {n: Shape(pos[n], sizes[n]) for n in pos}
     arcs = []
+    kernels = []
+    edge_points: dict[tuple[str, str], "np.ndarray"] = {}
     for v in model.variables.values():
         for p in v.parents:
             kernel = v.kernel is not None and v.kernel.parent == p and v.kernel.radius > 0
@@ -610,16 +619,23 @@ def _draw_template_edges(ax: "Axes", model: KnowledgeModel, pos: dict[str, tuple
             rad = bend(pos[p], pos[v.name], others, (shapes[p], shapes[v.name]))
             _arrow(ax, shapes[p], shapes[v.name], kernel, rad=rad)
             points = _arc_points(pos[p], pos[v.name], rad)
+            edge_points[(p, v.name)] = points
             arcs.append(Box(*points.min(axis=0), *points.max(axis=0)))
-            if not kernel:
-                continue
-            text = _kernel_text(model, v.name)
-            w, h = _text_size([text], _SMALL)
-            size = (w + 0.08, h + 0.02)
-            at = _place_label(pos[p], pos[v.name], size, obstacles)
-            obstacles.append(Box.around(at, size))
-            ax.text(*at, text, ha="center", va="center", fontsize=_SMALL, color=_KERNEL_COLOURS[0],
-                    zorder=5, bbox=dict(boxstyle="round,pad=0.15", facecolor="white", edgecolor="none"))
+            if kernel:
+                kernels.append((p, v.name))
+    # the kernel labels: on their own link, clear of the nodes, the plate titles, the other
+    # labels and every other link
+    placed: list[Box] = []
+    for p, child in kernels:
+        text = _kernel_text(model, child)
+        w, h = _text_size([text], _SMALL)
+        size = (w + 0.12, h + 0.06)  # the label's white box and a little air
+        lines = [Box(x - 0.01, y - 0.01, x + 0.01, y + 0.01) for key, pts in edge_points.items()
+                 if key != (p, child) for x, y in pts]
+        at = _place_label(edge_points[(p, child)], size, obstacles + placed, lines)
+        placed.append(Box.around(at, size))
+        ax.text(*at, text, ha="center", va="center", fontsize=_SMALL, color=_KERNEL_COLOURS[0],
+                zorder=5, bbox=dict(boxstyle="round,pad=0.15", facecolor="white", edgecolor="none"))
     return arcs
 
 
@@ -629,19 +645,27 @@ def _kernel_text(model: KnowledgeModel, child: str) -> str:
     return f"kernel sigma={k.sigma:g} r={k.radius}"
 
 
-def _place_label(start: tuple[float, float], end: tuple[float, float], size: tuple[float, float],
-                 obstacles: list[Box]) -> tuple[float, float]:
-    """A point on the segment start-end where a label of ``size`` overlaps no obstacle."""
-    candidates = (0.5, 0.45, 0.55, 0.4, 0.6, 0.35, 0.65, 0.3, 0.7, 0.25, 0.75, 0.2, 0.8)
-    best, best_hits = None, None
-    for t in candidates:
-        p = (start[0] + t * (end[0] - start[0]), start[1] + t * (end[1] - start[1]))
-        hits = sum(Box.around(p, size).overlaps(o) for o in obstacles)
-        if best_hits is None or hits < best_hits:
-            best, best_hits = p, hits
-        if hits == 0:
-            break
-    assert best is not None
+def _place_label(points: "np.ndarray", size: tuple[float, float], obstacles: list[Box],
+                 lines: Sequence[Box] = ()) -> tuple[float, float]:
+    """Where a label of ``size`` goes on the link through ``points``: the point nearest the
+    middle whose box meets no obstacle and crosses no other link (``lines``), else the one
+    meeting fewest; beside the link (across it) when no point on it is free."""
+    import numpy as np
+
+    n = len(points)
+    order = sorted(range(int(0.2 * n), int(0.8 * n) + 1), key=lambda i: abs(i - (n - 1) / 2))
+    best, best_hits = (float(points[n // 2][0]), float(points[n // 2][1])), None
+    for shift in (0.0, 0.6, -0.6, 1.2, -1.2):
+        for i in order:
+            d = points[min(i + 1, n - 1)] - points[max(i - 1, 0)]
+            normal = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-9)
+            c = points[i] + shift * size[1] * normal
+            box = Box.around((float(c[0]), float(c[1])), size)
+            hits = 2 * sum(box.overlaps(o) for o in obstacles) + sum(box.overlaps(b) for b in lines)
+            if best_hits is None or hits < best_hits:
+                best, best_hits = (float(c[0]), float(c[1])), hits
+            if hits == 0:
+                return best
     return best
 
 
