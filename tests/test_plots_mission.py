@@ -36,7 +36,7 @@ def _sensor_steps(result: MissionResult, sensor: str) -> list[dict]:
 # -- files ------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("fn", [pm.plot_truth, pm.plot_belief, pm.plot_metrics])
+@pytest.mark.parametrize("fn", [pm.plot_truth, pm.plot_belief, pm.plot_errors, pm.plot_metrics, pm.plot_sensors])
 def test_figures_are_png_files_of_the_documented_size(fn, result, mission, tmp_path):
     from PIL import Image
 
@@ -109,6 +109,8 @@ def test_belief_image_takes_the_most_probable_class_at_y_x():
     marg[0 * cols + 2] = [0.0, 0.0, 1.0]  # cell x=2, y=0: certain of class 2
     marg[1 * cols + 0] = [0.5, 0.5, 0.0]  # cell x=0, y=1: a tie of 0 and 1
     colours = pm.class_colours(3)
+    floored = pm.belief_rgba(marg, rows, cols, colours, floor=0.3)
+    assert floored[0, 0, 3] == pytest.approx(0.3) and floored[0, 2, 3] == pytest.approx(1.0)
     img = pm.belief_rgba(marg, rows, cols, colours)
     assert img.shape == (rows, cols, 4)
     assert img[0, 2, :3] == pytest.approx(colours[2]) and img[0, 2, 3] == pytest.approx(1.0)
@@ -196,15 +198,80 @@ def test_camera_footprints_are_those_of_the_logged_camera_poses(result, mission)
         assert view.corners * mission.subgrid == pytest.approx(footprint_corners(pose, fp, mission.subgrid))
 
 
-def test_belief_figure_draws_exactly_the_camera_footprints(result, mission):
-    fig = pm.belief_figure(result, mission)
-    (coll,) = [c for ax in fig.axes for c in ax.collections if c.get_gid() == pm.FOOTPRINT_GID]
-    drawn = [p.vertices[:4] * mission.subgrid for p in coll.get_paths()]
+def test_explored_cells_are_those_under_a_footprint_or_read_locally(result, mission):
+    from geoplan.footprint import footprint_subcells
+
     fp = mission.sensors["camera"].footprint
-    expected = [footprint_corners(Pose(*s["pose"]), fp, mission.subgrid) for s in _sensor_steps(result, "camera")]
-    assert len(drawn) == len(expected)
-    for d, e in zip(drawn, expected):
-        assert d == pytest.approx(e)
+    expected = np.zeros((mission.rows, mission.cols), dtype=bool)
+    for s in _sensor_steps(result, "camera"):
+        sub = footprint_subcells(Pose(*s["pose"]), fp, mission.subgrid, mission.rows, mission.cols)
+        for sx, sy in sub:
+            expected[sy // mission.subgrid, sx // mission.subgrid] = True
+    for s in _sensor_steps(result, "uv"):
+        x, y, _ = s["pose"]
+        expected[y, x] = True
+    assert expected.any()
+    assert np.array_equal(pm.covered_cells(result, mission), expected)
+
+
+def test_mask_outline_is_the_border_of_the_union():
+    mask = np.array([[1, 1, 0],
+                     [1, 0, 0],
+                     [0, 0, 1]], dtype=bool)
+    segs = {tuple(sorted(map(tuple, s))) for s in pm.mask_outline(mask).tolist()}
+    # an L of three cells (perimeter 8) and a lone cell (4): no edge inside the union
+    assert len(segs) == 12
+    assert ((1.0, 0.0), (1.0, 1.0)) not in segs  # between the two cells of the top row
+    assert ((2.0, 2.0), (3.0, 2.0)) in segs and ((3.0, 2.0), (3.0, 3.0)) in segs  # the lone cell, map border
+
+
+def test_belief_figure_draws_one_outline_and_only_the_last_footprint(result, mission):
+    fig = pm.belief_figure(result, mission)
+    outlines = [c for ax in fig.axes for c in ax.collections if c.get_gid() == pm.EXPLORED_GID]
+    assert len(outlines) == 2  # the class map and the certainty map
+    drawn = {tuple(sorted(map(tuple, np.round(seg, 9)))) for seg in outlines[0].get_segments()}
+    expected = {tuple(sorted(map(tuple, seg))) for seg in pm.mask_outline(pm.covered_cells(result, mission)).tolist()}
+    assert drawn == expected
+    (coll,) = [c for ax in fig.axes for c in ax.collections if c.get_gid() == pm.FOOTPRINT_GID]
+    (last,) = [p.vertices[:4] * mission.subgrid for p in coll.get_paths()]
+    step = _sensor_steps(result, "camera")[-1]
+    assert last == pytest.approx(footprint_corners(Pose(*step["pose"]), mission.sensors["camera"].footprint,
+                                                   mission.subgrid))
+
+
+def test_explored_window_zooms_only_when_the_explored_part_is_small():
+    mask = np.zeros((20, 20), dtype=bool)
+    mask[2:4, 3:6] = True
+    assert pm.explored_window(mask, [Pose(3, 2, 0), Pose(5, 3, 0)]) == (1, 8, 0, 6)
+    mask[:, :] = True
+    assert pm.explored_window(mask, [Pose(0, 0, 0)]) is None
+    assert pm.explored_window(np.zeros((4, 4), dtype=bool), []) is None
+
+
+def test_sensor_usage_adds_up_to_the_budget_spent(result, mission):
+    use = pm.sensor_usage(result, mission)
+    assert use.sensors == ["camera", "uv"]
+    assert use.readings == [len(_sensor_steps(result, "camera")), len(_sensor_steps(result, "uv"))]
+    assert use.spent == pytest.approx([1.0 * use.readings[0], 8.0 * use.readings[1]])
+    assert sum(use.spent) + use.motion == pytest.approx(result.log["final"]["budget_spent"])
+
+
+def test_sensors_figure_labels_the_readings_and_shares(result, mission):
+    fig = pm.sensors_figure(result, mission)
+    texts = {t.get_text() for ax in fig.axes for t in ax.texts}
+    use = pm.sensor_usage(result, mission)
+    for n, s in zip(use.readings, use.spent):
+        assert str(n) in texts
+        assert f"{s:g} ({100 * s / use.budget:.0f}%)" in texts
+
+
+def test_correct_percent_and_confusion_against_hand_values():
+    marg = np.array([[0.6, 0.4], [0.2, 0.8], [0.5, 0.5], [0.1, 0.9]])
+    truth = np.array([[0, 0], [0, 1]])
+    # argmax: 0, 1, 0 (tie: the first state), 1; wrong at cell 1 only
+    assert pm.error_map(marg, truth).tolist() == [[False, True], [False, False]]
+    assert pm.correct_percent(marg, truth) == pytest.approx(75.0)
+    assert pm.confusion(marg, truth, 2).tolist() == [[2, 1], [0, 1]]
 
 
 def test_local_readings_name_the_state_read(result, mission):
@@ -229,6 +296,15 @@ def test_score_curves_start_at_the_prior(result, mission):
     prior = mission.model.variables["L"].table
     assert sc.accuracy[0] == pytest.approx(prior[result.world.truth("L")].sum())
     assert sc.accuracy[-1] == pytest.approx(result.log["final"]["accuracy"])
+    # the entropy left: 100% before any reading, then 100 (H0 - gain) / H0
+    h0 = result.log["initial_entropy"]
+    assert sc.entropy_left[0] == pytest.approx(100.0)
+    assert sc.entropy_left[-1] == pytest.approx(100.0 * (h0 - result.log["final"]["information_gain"]) / h0)
+    # cells right: the argmax of each snapshot against the truth
+    truth = result.world.truth("L")
+    for k in (0, len(result.history) - 1):
+        guess = result.history[k].reshape(mission.rows, mission.cols, -1).argmax(axis=2)
+        assert sc.correct[k] == pytest.approx(100.0 * np.mean(guess == truth))
 
 
 def test_footprint_corners_in_conventions_match_the_mars_mission(mission):
@@ -242,7 +318,8 @@ def test_a_mission_without_steps_still_draws(mission, tmp_path):
 
     empty = run_mission(mission.with_budget(0), "fixed", seed=3)
     assert empty.log["steps"] == []
-    for fn, name in ((pm.plot_truth, "t.png"), (pm.plot_belief, "b.png"), (pm.plot_metrics, "m.png")):
+    for fn, name in ((pm.plot_truth, "t.png"), (pm.plot_belief, "b.png"), (pm.plot_metrics, "m.png"),
+                     (pm.plot_errors, "e.png"), (pm.plot_sensors, "s.png")):
         fn(empty, mission, tmp_path / name)
         assert (tmp_path / name).read_bytes()[:8] == PNG
     pm.animate_belief(empty, mission, tmp_path / "e.gif")

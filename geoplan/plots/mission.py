@@ -287,22 +287,25 @@ def score_curves(result: "MissionResult") -> ScoreCurves:
     """Budget spent, information gain and accuracy after each step of ``result.log``.
 
     Step 0 is the prior: nothing spent, no gain, the accuracy of the prior marginals
-    (``result.history[0]``) against the true target map.  The entropy left is
+    (``result.history[0]``) against the true target map (NaN with several targets: the
+    history keeps the first target's marginals only).  The entropy left is
     ``100 (H0 - gain) / H0``; the share of cells right is :func:`correct_percent` of each
     snapshot of ``result.history`` (the first target's marginals).
     """
     log = result.log
     steps = log["steps"]
-    truth = result.world.truth(log["target"]).reshape(-1)
-    acc0 = accuracy_score(result.history[0], truth) if result.history else float("nan")
+    targets = target_names(result)
+    # the logged accuracy sums over every target; the history keeps the first target's
+    # marginals only, so the prior's accuracy is known for one target alone
+    truth = result.world.truth(targets[0]).reshape(-1)
+    acc0 = accuracy_score(result.history[0], truth) if result.history and len(targets) == 1 else float("nan")
     spent = np.array([0.0] + [log["budget"] - s["budget_left"] for s in steps])
     gain = np.array([0.0] + [s["information_gain"] for s in steps])
     acc = np.array([acc0] + [s.get("accuracy", np.nan) for s in steps])
     sensor = [None] + [s["observation"].get("sensor") for s in steps]
     h0 = float(log.get("initial_entropy", 0.0))
     left = 100.0 * (h0 - gain) / h0 if h0 > 0 else np.full(len(gain), np.nan)
-    first = target_names(result)[0]
-    truth0 = result.world.truth(first)
+    truth0 = result.world.truth(targets[0])
     correct = np.array([correct_percent(m, truth0) for m in result.history]) if result.history else np.full(1, np.nan)
     return ScoreCurves(spent, gain, acc, sensor, left, correct)
 
@@ -559,16 +562,17 @@ def truth_figure(result: "MissionResult", mission: "Mission") -> "Figure":
     has_instances = found is not None and found[0] in result.world.instances
     n = len(targets) + 1
     fig = _figure(10.0 if n <= 2 else 4.6 * n, 5.6, constrained=True)
-    axes = list(np.atleast_1d(fig.subplots(1, n)))
-    for ax, target in zip(axes, targets):
+    subs = list(np.atleast_1d(fig.subfigures(1, n)))  # type: ignore[arg-type]
+    axes = [sub.subplots() for sub in subs]
+    for sub, ax, target in zip(subs, axes, targets):
         tvar = model.variables[target]
         colours = class_colours(tvar.card)
         ax.imshow(colours[result.world.truth(target)], extent=(0, cols, rows, 0), origin="upper",
                   interpolation="nearest")
         _draw_obstacles(ax, mission)
         _map_axes(ax, rows, cols, f"true {target}, {rows} x {cols} cells")
-        _fit_legend(ax, _class_handles(tvar.states, colours), fig, title=target, share=0.9 / n,
-                    loc="upper center", bbox_to_anchor=(0.5, -0.1))
+        _fit_legend(sub, _class_handles(tvar.states, colours), fig, title=target, share=0.9 / n,
+                    loc="outside lower center")
     bx = axes[-1]
     bx.set_facecolor("#F4F4F4")
     if not has_instances:
@@ -590,8 +594,8 @@ def truth_figure(result: "MissionResult", mission: "Mission") -> "Figure":
         _draw_obstacles(bx, mission)
         _map_axes(bx, rows, cols, f"{len(table.pos)} {plate} instances by true {var}")
         edge = Line2D([], [], color="#333333", lw=0.8, alpha=0.7, label=f"{targets[0]} borders")
-        _fit_legend(bx, _class_handles(ivar.states, icol, marker=True) + [edge], fig, title=var, share=0.9 / n,
-                    loc="upper center", bbox_to_anchor=(0.5, -0.1))
+        _fit_legend(subs[-1], _class_handles(ivar.states, icol, marker=True) + [edge], fig, title=var,
+                    share=0.9 / n, loc="outside lower center")
     return fig
 
 
@@ -660,7 +664,7 @@ def belief_figure(result: "MissionResult", mission: "Mission") -> "Figure":
     wx, wy = (window[1] - window[0], window[3] - window[2]) if window is not None else (cols, rows)
     # two maps of about 4 inches side by side; their height by the window's shape, plus the
     # titles, labels and the class legend of each row
-    row_height = float(np.clip(3.7 * wy / wx, 1.6, 6.0)) + 1.5
+    row_height = float(np.clip(3.4 * wy / wx, 1.6, 6.0)) + 1.3
     fig = _figure(10.0, 0.6 + row_height * len(targets), constrained=True)
     grid = np.array(fig.subplots(len(targets), 2, squeeze=False))
     where = "" if window is None else (f", cells x {window[0]}-{window[1] - 1}, y {window[2]}-{window[3] - 1} "
@@ -687,8 +691,12 @@ def belief_figure(result: "MissionResult", mission: "Mission") -> "Figure":
         _map_axes(ax, rows, cols, f"most probable {target}{where}", window)
         _map_axes(cx, rows, cols, f"certainty of {target}", window)
         fade = f"faded where uncertain: opacity {ALPHA_FLOOR:g} + {1 - ALPHA_FLOOR:g} x certainty"
-        _fit_legend(ax, _class_handles(tvar.states, colours), fig, title=f"most probable {target} ({fade})",
-                    share=0.45, loc="upper center", bbox_to_anchor=(0.5, -0.09))
+        legend = ax.legend(handles=_class_handles(tvar.states, colours),
+                           title=_wrap(f"most probable {target} ({fade})", 20), loc="upper left",
+                           bbox_to_anchor=(1.02, 1.0), fontsize=_FONT - 0.5, title_fontsize=_FONT - 1,
+                           frameon=False, handlelength=1.2, alignment="left")
+        for text in legend.get_texts():
+            text.set_text(_wrap(text.get_text(), 18))
         if i == 0:
             handles.append(Line2D([], [], color="#555555", lw=0.7, ls=(0, (2, 2)), label=f"true {target} borders"))
             handles.append(_explored_handle())
@@ -733,7 +741,7 @@ def _bottom_legend(fig: "Figure", handles: list[Any]) -> None:
     is fixed: call after it has been drawn once)."""
     legend = _fit_legend(fig, handles, fig, loc="lower center", bbox_to_anchor=(0.5, 0.005))
     renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
-    height = legend.get_window_extent(renderer).height / fig.bbox.height + 0.01
+    height = (legend.get_window_extent(renderer).height + 12.0) / fig.bbox.height + 0.01
     # what the axes (with their labels and legends) take from the bottom of the canvas
     boxes = [a.get_tightbbox(renderer) for a in fig.axes]
     low = min(b.y0 for b in boxes if b is not None) / fig.bbox.height
@@ -835,7 +843,7 @@ def _draw_local(ax: "Axes", readings: Sequence[LocalReading], avoid: Sequence[tu
     pad = 2.0  # points around each label (its white box)
     sizes = []
     for t in texts:
-        probe = Text(0, 0, t, fontsize=font, fontweight="bold", figure=fig)  # type: ignore[arg-type]
+        probe = Text(0, 0, t, fontsize=font, fontweight="bold", figure=fig)
         e = probe.get_window_extent(renderer)
         sizes.append((e.width * to_pt + 2 * pad, e.height * to_pt + 2 * pad))
     anchors = ax.transData.transform(np.array(list(by_cell), dtype=float).reshape(-1, 2)) * to_pt
@@ -866,10 +874,11 @@ def errors_figure(result: "MissionResult", mission: "Mission") -> "Figure":
     targets = target_names(result)
     rows, cols = mission.rows, mission.cols
     mask = covered_cells(result, mission)
-    fig = _figure(10.0, 0.8 + 5.0 * len(targets), constrained=True)
-    grid = np.array(fig.subplots(len(targets), 2, squeeze=False, gridspec_kw={"width_ratios": [1.35, 1.0]}))
+    fig = _figure(10.0, 0.4 + 5.6 * len(targets), constrained=True)
+    subs = list(np.atleast_1d(fig.subfigures(len(targets), 1)))  # type: ignore[arg-type]
     for i, target in enumerate(targets):
-        ax, cx = grid[i]
+        sub = subs[i]
+        ax, cx = sub.subplots(1, 2, gridspec_kw={"width_ratios": [1.35, 1.0]})
         tvar = model.variables[target]
         marg = result.belief.marginals_flat(target)
         truth = result.world.truth(target)
@@ -891,7 +900,7 @@ def errors_figure(result: "MissionResult", mission: "Mission") -> "Figure":
         from matplotlib.lines import Line2D
 
         handles.append(Line2D([], [], color="#555555", lw=0.7, ls=(0, (2, 2)), label=f"true {target} borders"))
-        _fit_legend(ax, handles, fig, share=0.55, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.09))
+        _fit_legend(sub, handles, fig, ncol=2, loc="outside lower center")
         counts = confusion(marg, truth, tvar.card)
         cx.imshow(counts, cmap="Greys", interpolation="nearest", vmin=0, vmax=max(int(counts.max()), 1) * 1.6)
         for (r, c), v in np.ndenumerate(counts):
@@ -899,9 +908,10 @@ def errors_figure(result: "MissionResult", mission: "Mission") -> "Figure":
                     color=_WRONG_COLOUR if r != c and v else "black", fontweight="bold" if r == c else "normal")
         cx.set_xticks(range(tvar.card))
         cx.set_yticks(range(tvar.card))
-        cx.set_xticklabels(tvar.states, fontsize=_FONT - 1, rotation=30 if tvar.card > 2 else 0, ha="right"
-                           if tvar.card > 2 else "center")
-        cx.set_yticklabels(tvar.states, fontsize=_FONT - 1)
+        names = [_wrap(n, 12) for n in tvar.states]
+        longest = max(len(line) for n in names for line in n.split("\n"))
+        cx.set_xticklabels(names, fontsize=_FONT - 1, rotation=0 if longest * tvar.card <= 40 else 90)
+        cx.set_yticklabels(names, fontsize=_FONT - 1)
         cx.set_xlabel(f"most probable {target}", fontsize=_FONT)
         cx.set_ylabel(f"true {target}", fontsize=_FONT)
         cx.set_title(f"cells by true and most probable {target}\n{100 - share:.1f}% right", fontsize=_FONT + 1)
@@ -960,7 +970,7 @@ def metrics_figure(result: "MissionResult", mission: "Mission") -> "Figure":
         a.ticklabel_format(axis="y", useOffset=False, style="plain")  # no offset text above the axes
     uni = log["final"].get("uniform_accuracy")
     handles = [Line2D([], [], ls="none", marker="o", ms=5, mfc="white", mec=_PATH_COLOUR, label="prior")]
-    handles += [Line2D([], [], ls="none", marker="o", ms=4, color=mcol[n], label=f"after a {n} reading")
+    handles += [Line2D([], [], ls="none", marker="o", ms=4, color=tuple(mcol[n]), label=f"after a {n} reading")
                 for n in names]
     if uni is not None:
         panels[2].axhline(uni, color="#666666", ls="--", lw=1.0, zorder=1)
