@@ -183,7 +183,7 @@ def test_local_labels_name_each_read_cell_or_are_counted(result) -> None:
     ylo, yhi = sorted(fig.axes[0].get_ylim())
     cells = {r.xy for r in readings if xlo <= r.xy[0] <= xhi and ylo <= r.xy[1] <= yhi}
     labels = " ".join(" ".join(str(h.get_label()).split()) for h in fig.legends[0].legend_handles)
-    omitted = int(m.group(1)) if (m := re.search(r"(\d+) labels left out", labels)) else 0
+    omitted = int(m.group(1)) if (m := re.search(r"(\d+) labels? left out", labels)) else 0
     assert len(notes) + omitted == len(cells)
     if mission.model.targets == ["L"]:
         assert len(cells) >= 1  # the Mars missions read UV

@@ -68,7 +68,10 @@ def budget_figure(summary: "Summary") -> "Figure":
         ax.set_title(title, fontsize=10)
         ax.set_xticks(budgets)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, frameon=False)
+    # beside the panels, never on the data
+    handles, labels = axes[0].get_legend_handles_labels()
+    axes[-1].legend(handles, labels, fontsize=8, frameon=False, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                    title="policy", title_fontsize=8)
     if summary.reference:
         fig.text(0.5, 0.005, "solid: this run, error bars one standard deviation; dashed x: the published means",
                  ha="center", fontsize=8)

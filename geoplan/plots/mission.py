@@ -475,6 +475,10 @@ def _map_axes(ax: "Axes", rows: int, cols: int, title: str,
     ax.set_ylabel(_YLABEL, fontsize=_FONT)
     ax.set_title(title, fontsize=_FONT + 1)
     ax.tick_params(labelsize=_FONT - 1)
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(nbins=8, integer=True))  # cells are whole numbers
+    ax.yaxis.set_major_locator(MaxNLocator(nbins=8, integer=True))
 
 
 def _draw_boundaries(ax: "Axes", grid: np.ndarray, **style: Any) -> Any:
@@ -724,7 +728,7 @@ def belief_figure(result: "MissionResult", mission: "Mission") -> "Figure":
         for sensor in dict.fromkeys(r.sensor for r in readings):
             mine = [r for r in readings if r.sensor == sensor]
             names = ", ".join(dict.fromkeys(t.split("=")[0] for r in mine for t in r.text.split(", ")))
-            note = f"; {omitted} labels left out for room" if omitted else ""
+            note = f"; {omitted} label{'s' if omitted > 1 else ''} left out for room" if omitted else ""
             handles.append(Line2D([], [], ls="none", marker="D", ms=6, mfc=_LOCAL_COLOUR, mec="white",
                                   label=f"{sensor} reading ({len(mine)}), labelled {names}{note}"))
     log = result.log
