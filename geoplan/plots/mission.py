@@ -906,10 +906,13 @@ def errors_figure(result: "MissionResult", mission: "Mission") -> "Figure":
         handles.append(Line2D([], [], color="#555555", lw=0.7, ls=(0, (2, 2)), label=f"true {target} borders"))
         _fit_legend(sub, handles, fig, ncol=2, loc="outside lower center")
         counts = confusion(marg, truth, tvar.card)
-        cx.imshow(counts, cmap="Greys", interpolation="nearest", vmin=0, vmax=max(int(counts.max()), 1) * 1.6)
+        top = max(int(counts.max()), 1) * 1.6
+        cx.imshow(counts, cmap="Greys", interpolation="nearest", vmin=0, vmax=top)
         for (r, c), v in np.ndenumerate(counts):
+            dark = v > 0.45 * top  # white text on the darker cells
+            colour = "white" if dark else (_WRONG_COLOUR if r != c and v else "black")
             cx.text(c, r, str(v), ha="center", va="center", fontsize=_FONT - (0 if tvar.card <= 5 else 2),
-                    color=_WRONG_COLOUR if r != c and v else "black", fontweight="bold" if r == c else "normal")
+                    color=colour, fontweight="bold" if r == c else "normal")
         cx.set_xticks(range(tvar.card))
         cx.set_yticks(range(tvar.card))
         names = [_wrap(n, 12) for n in tvar.states]
