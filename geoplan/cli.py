@@ -338,12 +338,19 @@ def cmd_init(args: argparse.Namespace) -> int:
     refuse_overwrite([args.state], args.force, "state file")  # before importing the engine
     from geoplan.onboard import init_state
 
+    options = _planner_options(args)
     mission = _mission(args.path)
     with _compile_notice(args):
-        state = init_state(mission, args.state, seed=args.seed, budget=args.budget)
-    print(f"wrote {args.state}: mission {mission.name}, budget {state.budget:g}, "
-          f"entropy {state.initial_entropy:.3f} bits")
+        state = init_state(mission, args.state, seed=args.seed, budget=args.budget, planner=args.planner,
+                           options=options)
+    print(f"wrote {args.state}: mission {mission.name}, planner {_settings_line(state.planner)}, seed {state.seed}, "
+          f"budget {state.budget:g}, entropy {state.initial_entropy:.3f} bits")
     return 0
+
+
+def _settings_line(settings: dict) -> str:
+    opts = ", ".join(f"{k}={v}" for k, v in settings.get("options", {}).items())
+    return settings["name"] + (f" ({opts})" if opts else "")
 
 
 def cmd_status(args: argparse.Namespace) -> int:
@@ -363,26 +370,48 @@ def cmd_status(args: argparse.Namespace) -> int:
         "information_gain": round(state.initial_entropy - h, 9),
         "instances": known, "subcells_searched": int(state.rmap.searched.sum()),
         "last_action": state.log[-1]["action"] if state.log else None,
+        "planner": state.planner, "seed": state.seed, "fingerprint": state.fingerprint,
     }
+    if args.figure:
+        _status_figure(mission, state, args.figure, args.force)
     if args.json:
         print(json.dumps(info))
         return 0
     print(f"{args.state}: mission {info['mission']} ({info['engine']} engine), {info['steps']} step(s), "
           f"budget left {state.budget:g}")
+    print(f"  planner {_settings_line(state.planner)}, seed {state.seed}")
     print(f"  targets {', '.join(belief.targets)}: entropy {h:.3f} bits of {state.initial_entropy:.3f} "
           f"(information gain {info['information_gain']:.3f} bits)")
     print(f"  instances known: {', '.join(f'{k} {v}' for k, v in sorted(known.items())) or 'none'}; "
           f"{info['subcells_searched']} sub-cells searched")
     if info["last_action"]:
         print(f"  last action: {info['last_action']}")
+    if args.figure:
+        print(f"wrote {args.figure}")
     return 0
+
+
+def _status_figure(mission, state, path: str, force: bool) -> None:
+    """Draw the state's belief with the simulator's belief figure (geoplan.plots.mission.plot_belief)."""
+    from geoplan.files import refuse_overwrite
+    from geoplan.onboard import state_result
+    from geoplan.plots.mission import plot_belief
+
+    out = Path(path)
+    refuse_overwrite([out], force, "figure")
+    if out.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise GeoplanError(f"{out}: give the figure a .png, .pdf or .svg name")
+    if not out.parent.is_dir():
+        raise GeoplanError(f"{out.parent}: no such folder for the figure")
+    plot_belief(state_result(mission, state), mission, out)
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from geoplan.onboard import plan_step
     from geoplan.rover import apply_motion
 
-    options = _planner_options(args)
+    # the planner and options default to the state's; given, plan_step checks them against it
+    options = _planner_options(args) if args.planner is not None else (_options(args.option) or None)
     mission = _mission(args.path)
     diagnostics: list[dict] = []
     action = plan_step(mission, args.state, args.pose, args.planner, args.budget, options,
@@ -587,21 +616,32 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--state", "--belief", dest="state", required=True, metavar="FILE", help="state file to write")
     sp.add_argument("--force", action="store_true",
                     help="replace the state file if it exists (its logged steps are lost)")
-    sp.add_argument("--seed", type=int, default=0, help="seed of the planner's randomness")
+    sp.add_argument("--seed", type=int, default=0, help="seed of the planner's randomness (decision k draws "
+                    "from a generator derived from the seed and k)")
     sp.add_argument("--budget", type=_budget, help="sensing budget (default: the mission file's)")
+    sp.add_argument("--planner", "-p", default="greedy", metavar="NAME",
+                    help=planner_help + "; kept in the state, every 'plan' uses it")
+    sp.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
+                    help="planner option (repeatable); kept in the state")
 
     sp = add("status", cmd_status, "summarise a saved on-board state (steps, budget, entropy, instances)")
     sp.add_argument("path", metavar="PATH", help="domain pack or mission file")
     sp.add_argument("--state", "--belief", dest="state", required=True, metavar="FILE", help="state file")
     sp.add_argument("--json", action="store_true", help="print the summary as JSON")
+    sp.add_argument("--figure", metavar="FILE", help="also draw the state's belief (as simulate's belief.png) "
+                    "into FILE (.png, .pdf or .svg)")
+    sp.add_argument("--force", action="store_true", help="replace the figure file if it exists")
 
-    sp = add("plan", cmd_plan, "print the next action from a saved state", planners_epilog())
+    sp = add("plan", cmd_plan, "print the next action from a saved state (the state file is only read: the "
+             "same state gives the same action; 'observe' advances it)", planners_epilog())
     sp.add_argument("path", metavar="PATH", help="domain pack or mission file")
-    sp.add_argument("--state", "--belief", dest="state", required=True, metavar="FILE", help="state file")
+    sp.add_argument("--state", "--belief", dest="state", required=True, metavar="FILE", help="state file (read only)")
     sp.add_argument("--pose", type=_pose, required=True, metavar="X,Y,HEADING", help="where the rover is")
-    sp.add_argument("--budget", type=_budget, help="remaining budget (default: the state's)")
-    sp.add_argument("--planner", "-p", default="greedy", metavar="NAME", help=planner_help)
-    sp.add_argument("--option", action="append", default=[], metavar="NAME=VALUE", help="planner option")
+    sp.add_argument("--budget", type=_budget, help="remaining budget for this decision (default: the state's)")
+    sp.add_argument("--planner", "-p", default=None, metavar="NAME",
+                    help="planner (default: the state's, chosen at 'init'); given, it must be the state's")
+    sp.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
+                    help="planner option; given, the options must be the state's")
     sp.add_argument("--json", action="store_true", help="print the action as JSON")
     sp.add_argument("--explain", action="store_true",
                     help="print the decision's root children (visits, mean reward, UCB) on stderr (mcts)")

@@ -21,7 +21,8 @@ from .rover import Pose, action_mask, apply_motion
 from .sensors import Observation, RoverMap, SensorSpec, assimilate, observe_world
 from .world import World, generate_world
 
-__all__ = ["MissionResult", "run_mission", "mission_rngs", "start_pose", "log_entry", "accuracy", "true_targets"]
+__all__ = ["MissionResult", "run_mission", "mission_rngs", "decision_rng", "reseed_for_decision", "PLANNER_STREAM",
+           "start_pose", "log_entry", "accuracy", "true_targets"]
 
 
 @dataclass
@@ -59,10 +60,43 @@ class MissionResult:
         return f"<p>{escape(repr(self))}</p><table><tr><th>metric</th><th>value</th></tr>{rows}</table>"
 
 
+_STREAMS = ("world", "start", "sensors", "planner")
+#: index of the planner's stream among the children of ``SeedSequence(seed)`` (docs/model.md section 14)
+PLANNER_STREAM = _STREAMS.index("planner")
+
+
 def mission_rngs(seed: int) -> dict[str, np.random.Generator]:
-    """Independent generators for the world, the start pose, the sensors and the planner."""
-    names = ("world", "start", "sensors", "planner")
-    return {n: np.random.default_rng(s) for n, s in zip(names, np.random.SeedSequence(seed).spawn(len(names)))}
+    """Independent generators for the world, the start pose, the sensors and the planner.
+
+    ``SeedSequence(seed)`` is spawned into four children in this order.  The missions draw the
+    planner's randomness not from ``["planner"]`` but from :func:`decision_rng` (a child of that
+    stream per decision); the generator is kept for callers that want the stream as a whole.
+    """
+    return {n: np.random.default_rng(s) for n, s in zip(_STREAMS, np.random.SeedSequence(seed).spawn(len(_STREAMS)))}
+
+
+def _decision_seed(seed: int, step: int) -> np.random.SeedSequence:
+    # the step-th child of the planner's stream: SeedSequence(seed).spawn(4)[3].spawn(step + 1)[step]
+    return np.random.SeedSequence(seed, spawn_key=(PLANNER_STREAM, int(step)))
+
+
+def decision_rng(seed: int, step: int) -> np.random.Generator:
+    """The planner's generator for decision ``step`` (0 for the first) of the mission seeded ``seed``.
+
+    It depends on (seed, step) only, so a decision can be replayed from a saved state alone:
+    ``geoplan plan`` asked twice on the same state draws the same numbers, and the on-board
+    loop draws what :func:`run_mission` draws (docs/model.md section 14).
+    """
+    return np.random.Generator(np.random.PCG64(_decision_seed(seed, step)))
+
+
+def reseed_for_decision(rng: np.random.Generator, seed: int, step: int) -> None:
+    """Set ``rng`` (a PCG64 generator, the one a planner was built with) to :func:`decision_rng`'s
+    state for (seed, step), in place: the planner keeps its generator object and draws the
+    decision's numbers from it."""
+    if not isinstance(rng.bit_generator, np.random.PCG64):
+        raise TypeError("reseed_for_decision needs a PCG64 generator")
+    rng.bit_generator.state = np.random.PCG64(_decision_seed(seed, step)).state
 
 
 def start_pose(mission: Mission, rng: np.random.Generator) -> Pose:
@@ -121,7 +155,9 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
     pose = start_pose(mission, rngs["start"])
     belief = new_belief(mission.model, mission.rows, mission.cols, engine=engine, capacity=1024)
     rmap = RoverMap(mission.rows, mission.cols, mission.subgrid)
-    agent = make_planner(planner, mission, rngs["planner"], **(options or {}))
+    # the planner's generator is set to decision_rng(seed, step) before each decision (reseed_for_decision)
+    planner_rng = decision_rng(seed, 0)
+    agent = make_planner(planner, mission, planner_rng, **(options or {}))
     targets = belief.targets
     truth = true_targets(world, belief)
     h0 = belief.entropy()
@@ -133,6 +169,7 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
     history = [belief.marginals_flat()]
     state = MissionState(mission, pose, budget, belief, rmap, 0)
     while state.mask().any() and not planner_finished(agent, state):
+        reseed_for_decision(planner_rng, seed, len(steps))
         t = time.perf_counter()
         action = agent.plan(state)
         times.append(time.perf_counter() - t)
@@ -146,7 +183,7 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
         if action.sensor is not None:
             obs = read(world, mission.sensors[action.sensor], pose, rmap, rngs["sensors"])
             assimilate(belief, rmap, obs)
-            belief.converge()  # the mission holds the converged belief (docs/model.md section 3)
+            belief.converge()  # the mission holds the converged belief (docs/model.md section 8.2)
         observations.append(obs)
         budget -= cost
         agent.update(action, obs if obs is not None else Observation("none", pose.cell))

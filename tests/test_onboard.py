@@ -1,6 +1,9 @@
-"""The on-board loop (geoplan.onboard, geoplan.state and the commands init / plan / observe):
-a mission driven one step at a time through the command line, with the test playing the
-world, ends with the same log as ``geoplan simulate`` with the same seed.
+"""The on-board loop (geoplan.onboard, geoplan.state and the commands init / plan / observe /
+status): a mission driven one step at a time through the command line, with the test playing
+the world, ends with the same log as ``geoplan simulate`` with the same seed, for every
+registered planner; ``plan`` never changes the state file; the state's fingerprint (knowledge,
+mission, planner settings) survives every step and refuses other settings; ``observe`` refuses
+readings that do not fit the footprint or the map.
 """
 
 from __future__ import annotations
@@ -16,8 +19,9 @@ from geoplan.mission import Mission, load_mission
 from geoplan.onboard import find_action, init_state, observe_step, plan_step
 from geoplan.rover import Pose
 from geoplan.sensors import RoverMap, assimilate, observation_to_json, observe_world
+from geoplan.planners import available_planners
 from geoplan.simulate import mission_rngs, start_pose
-from geoplan.state import RoverState, StateError, load_state, save_state
+from geoplan.state import RoverState, StateError, fingerprint, load_state, planner_settings, save_state
 from geoplan.world import generate_world
 from knowledge.inference import Belief
 
@@ -47,25 +51,32 @@ def _run(capsys: pytest.CaptureFixture[str], args: list[str]) -> tuple[int, str,
 
 
 def play_onboard(capsys: pytest.CaptureFixture[str], path: Path, planner: str, seed: int, budget: float,
-                 options: list[str], tmp: Path) -> tuple[Path, list[dict], Pose]:
+                 options: list[str], tmp: Path, max_steps: int = 200) -> tuple[Path, list[dict], Pose]:
     """Drive a mission through init / plan / observe; the test plays the world as simulate does.
 
-    Returns the state file, the entries ``observe`` printed and the final pose.
+    ``plan`` is asked twice per step (once naming the planner, once leaving it to the state),
+    and must give the same answer.  Returns the state file, the entries ``observe`` printed and
+    the final pose.
     """
     mission = load_mission(path)
     state_file, reading = tmp / "rover.npz", tmp / "reading.json"
     status, out, err = _run(capsys, ["init", str(path), "--state", str(state_file), "--seed", str(seed),
-                                     "--budget", str(budget)])
+                                     "--budget", str(budget), "--planner", planner, *options])
     assert status == 0, err
-    assert f"budget {budget:g}" in out
+    assert f"budget {budget:g}" in out and f"planner {planner}" in out
     # the same world, start and sensor noise as run_mission draws for this seed
     rngs = mission_rngs(seed)
     world = generate_world(mission.model, mission.rows, mission.cols, mission.subgrid, rngs["world"], mission.regions)
     pose = start_pose(mission, rngs["start"])
     printed = []
-    for _ in range(200):
+    for _ in range(max_steps):
+        before = state_file.read_bytes()
         status, out, err = _run(capsys, ["plan", str(path), "--state", str(state_file), "--pose", _pose_arg(pose),
                                          "--planner", planner, "--json", *options])
+        assert state_file.read_bytes() == before  # plan only reads the state
+        if status == 0:
+            again = _run(capsys, ["plan", str(path), "--state", str(state_file), "--pose", _pose_arg(pose), "--json"])
+            assert again[:2] == (0, out), again[2]
         if status != 0:
             assert status == 1 and "the mission is over" in err and "Traceback" not in err, err
             break
@@ -81,8 +92,9 @@ def play_onboard(capsys: pytest.CaptureFixture[str], path: Path, planner: str, s
         assert status == 0, err
         printed.append(json.loads(out))
         pose = after
-    else:  # pragma: no cover
-        pytest.fail("the on-board mission did not end")
+    else:
+        if max_steps == 200:  # pragma: no cover
+            pytest.fail("the on-board mission did not end")
     return state_file, printed, pose
 
 
@@ -94,11 +106,11 @@ def simulate_log(capsys: pytest.CaptureFixture[str], path: Path, planner: str, s
     return json.loads((out / "mission.json").read_text(encoding="utf-8"))
 
 
+#: short options for the planners that search (the loop must agree with simulate, not plan well)
+SHORT = {"greedy": ["--option", "samples=5"], "mcts": ["--option", "iterations=20"]}
 CASES = [
     ("fixed", "{x: 11, y: 5, heading: 0}", []),   # at the eastern border: forward(left90) is played
-    ("fixed", "random", []),
-    ("random", "random", []),
-    ("greedy", "random", ["--option", "samples=5"]),
+    *[(name, "random", SHORT.get(name, [])) for name in available_planners()],
 ]
 
 
@@ -117,7 +129,8 @@ def test_onboard_loop_matches_simulate(capsys: pytest.CaptureFixture[str], mars_
     assert len(state.log) == len(sim_steps) > 0
     for mine, theirs in zip(state.log, sim_steps):
         assert "accuracy" not in mine  # the rover does not know the truth
-        assert mine == {k: v for k, v in theirs.items() if k != "accuracy"}
+        # simulate also logs the planner's diagnostics (MCTS iterations), which observe cannot know
+        assert mine == {k: v for k, v in theirs.items() if k not in ("accuracy", "planner")}
     if start != "random":
         assert any("(left90)" in s["action"] for s in sim_steps)
     # the accuracy of the saved belief against the world the test played
@@ -147,8 +160,12 @@ def test_init_state(onboard: tuple[Mission, Path]) -> None:
     assert loaded.budget == 7 and loaded.log == [] and loaded.mission == mission.name
     h0 = Belief(mission.model, mission.rows, mission.cols).entropy()
     assert loaded.initial_entropy == pytest.approx(h0)
-    assert loaded.planner_rng == mission_rngs(3)["planner"].bit_generator.state
+    assert loaded.seed == 3 and loaded.planner == {"name": "greedy", "options": {"samples": 20}}
+    assert loaded.fingerprint == fingerprint(mission, loaded.planner) and set(loaded.fingerprint) == {
+        "knowledge", "mission", "planner"}
     assert init_state(mission, state_file).budget == mission.budget
+    with pytest.raises(StateError, match="a seed is a whole number"):
+        init_state(mission, state_file, seed=-1)
 
 
 def test_state_round_trip(onboard: tuple[Mission, Path]) -> None:
@@ -160,8 +177,9 @@ def test_state_round_trip(onboard: tuple[Mission, Path]) -> None:
         assimilate(belief, rmap, observe_world(world, mission.sensors["camera"], pose, rmap, rngs["sensors"]))
     assimilate(belief, rmap, observe_world(world, mission.sensors["uv"], Pose(5, 5, 2), rmap, rngs["sensors"]))
     assert rmap.known  # some rocks were seen
-    state = RoverState(belief, rmap, 90.0, dict(rngs["planner"].bit_generator.state), {"k": 3}, [{"step": 1}], 12.5,
-                       mission.name)
+    settings = planner_settings("fixed")
+    state = RoverState(belief, rmap, 90.0, 7, settings, {"k": 3}, [{"step": 1}], 12.5, mission.name,
+                       fingerprint(mission, settings), [5, 5, 0])
     save_state(state, state_file)
     back = load_state(state_file, mission)
     a, b = belief.to_arrays(), back.belief.to_arrays()
@@ -169,7 +187,7 @@ def test_state_round_trip(onboard: tuple[Mission, Path]) -> None:
     assert np.array_equal(back.rmap.searched, rmap.searched)
     assert back.rmap.known == rmap.known and back.rmap.by_cell == rmap.by_cell
     assert (back.budget, back.planner_state, back.log, back.initial_entropy) == (90.0, {"k": 3}, [{"step": 1}], 12.5)
-    assert back.planner_rng == state.planner_rng
+    assert (back.seed, back.planner, back.fingerprint, back.start) == (7, settings, state.fingerprint, [5, 5, 0])
     # the restored belief goes on exactly as the original would
     reading = observe_world(world, mission.sensors["camera"], Pose(6, 5, 0), rmap.copy(), np.random.default_rng(0))
     d1 = assimilate(belief, rmap, reading)
@@ -201,13 +219,14 @@ def test_missing_or_corrupt_state_file(onboard: tuple[Mission, Path], tmp_path: 
     assert status == 1 and "Traceback" not in err
 
 
-def test_plan_step_saves_the_planner_state(onboard: tuple[Mission, Path]) -> None:
+def test_observe_advances_the_planner_state(onboard: tuple[Mission, Path]) -> None:
     mission, state_file = onboard
-    init_state(mission, state_file, seed=0, budget=30)
+    init_state(mission, state_file, seed=0, budget=30, planner="fixed")
     pose = Pose(5, 5, 0)
     names = []
     for _ in range(3):
         a = plan_step(mission, state_file, pose, "fixed")
+        assert plan_step(mission, state_file, pose) == a  # plan does not move the pattern on
         names.append(a.name)
         observe_step(mission, state_file, pose, a, None if a.sensor is None else _reading(mission, a, pose, state_file))
     assert names == ["stay+camera", "left90+camera", "turn180+camera"]
@@ -271,14 +290,17 @@ def test_find_action_unknown(onboard: tuple[Mission, Path], name: str) -> None:
 
 def test_plan_at_the_end_of_the_budget(onboard: tuple[Mission, Path], capsys: pytest.CaptureFixture[str]) -> None:
     mission, state_file = onboard
-    init_state(mission, state_file, budget=0.5)
+    init_state(mission, state_file, budget=0.5, planner="random")
     status, out, err = _run(capsys, ["plan", str(mission.source), "--state", str(state_file), "--pose", "5,5,0",
                                      "--planner", "random"])
     assert status == 1 and "the mission is over" in err and out == ""
-    # --budget overrides the saved budget
+    # --budget overrides the saved budget (for this decision only: the file is not written)
+    init_state(mission, state_file, budget=0.5, planner="fixed")
+    before = state_file.read_bytes()
     status, out, _ = _run(capsys, ["plan", str(mission.source), "--state", str(state_file), "--pose", "5,5,0",
                                    "--planner", "fixed", "--budget", "3"])
     assert status == 0 and out.strip() == "stay+camera"
+    assert state_file.read_bytes() == before
 
 
 def test_bad_pose_is_a_usage_error(onboard: tuple[Mission, Path], capsys: pytest.CaptureFixture[str]) -> None:

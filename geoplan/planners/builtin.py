@@ -46,21 +46,28 @@ class FixedPlanner:
         self.pattern = mission.fixed_pattern
         self.k = 0
 
-    def plan(self, state: MissionState) -> Action:
+    def _choose(self, state: MissionState) -> tuple[int, Action]:
+        """The next step's index in the pattern (counted on from ``k``) and its action; ``k`` is
+        not changed (``update`` moves on), so that ``plan`` asked twice answers the same."""
         m = state.mission
-        for _ in range(len(self.pattern)):
-            step = self.pattern[self.k % len(self.pattern)]
-            self.k += 1
+        for i in range(len(self.pattern)):
+            step = self.pattern[(self.k + i) % len(self.pattern)]
             if m.cost(step) > state.budget + 1e-12:
                 continue
             for extra in range(4):
-                motion = step.motion if extra == 0 else Motion(f"{step.motion.name}(left{90 * extra})",
-                                                                step.motion.turn + 2 * extra, step.motion.advance,
-                                                                step.motion.cost)
-                cand = Action(motion, step.sensor)
+                cand = Action(self._turned(step.motion, extra), step.sensor)
                 if action_mask(state.pose, [cand], m.rows, m.cols, state.budget, m.costs, m.obstacles)[0]:
-                    return cand
+                    return self.k + i, cand
         raise PlannerError("no step of the fixed pattern is possible here")
+
+    @staticmethod
+    def _turned(motion: Motion, extra: int) -> Motion:
+        if extra == 0:
+            return motion
+        return Motion(f"{motion.name}(left{90 * extra})", motion.turn + 2 * extra, motion.advance, motion.cost)
+
+    def plan(self, state: MissionState) -> Action:
+        return self._choose(state)[1]
 
     def finished(self, state: MissionState) -> bool:
         """True once no step of the pattern that costs budget is affordable: the free steps
@@ -69,7 +76,16 @@ class FixedPlanner:
         return not any(0.0 < m.cost(step) <= state.budget + 1e-12 for step in self.pattern)
 
     def update(self, action: Action, observation: Observation) -> None:
-        pass
+        """Move on past the pattern step that ``action`` played: the first step from ``k`` on
+        with its sensor and its motion (or that motion turned further left).  ``plan`` skips a
+        step only when it is unaffordable or blocked, and then so is every equal step, so this
+        is the step ``plan`` chose.  An action that is no step of the pattern leaves ``k``."""
+        for i in range(len(self.pattern)):
+            step = self.pattern[(self.k + i) % len(self.pattern)]
+            if step.sensor == action.sensor and any(self._turned(step.motion, e).name == action.motion.name
+                                                    for e in range(4)):
+                self.k += i + 1
+                return
 
     def get_state(self) -> dict:
         """Where in the pattern the planner is (saved between on-board steps)."""
