@@ -373,7 +373,7 @@ def cmd_status(args: argparse.Namespace) -> int:
         "planner": state.planner, "seed": state.seed, "fingerprint": state.fingerprint,
     }
     if args.figure:
-        _status_figure(mission, state, args.figure, args.force)
+        _status_figure(mission, state, args.figure, args.force, args.pose)
     if args.json:
         print(json.dumps(info))
         return 0
@@ -391,9 +391,9 @@ def cmd_status(args: argparse.Namespace) -> int:
     return 0
 
 
-def _status_figure(mission, state, path: str, force: bool) -> None:
+def _status_figure(mission, state, path: str, force: bool, pose: "Pose | None" = None) -> None:
     """Draw the state's belief with the simulator's belief figure (geoplan.plots.mission.plot_belief)."""
-    from geoplan.files import refuse_overwrite
+    from geoplan.files import PENDING, refuse_overwrite
     from geoplan.onboard import state_result
     from geoplan.plots.mission import plot_belief
 
@@ -403,7 +403,15 @@ def _status_figure(mission, state, path: str, force: bool) -> None:
         raise GeoplanError(f"{out}: give the figure a .png, .pdf or .svg name")
     if not out.parent.is_dir():
         raise GeoplanError(f"{out.parent}: no such folder for the figure")
-    plot_belief(state_result(mission, state), mission, out)
+    result = state_result(mission, state, pose)
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")  # complete or absent, also on Ctrl-C
+    PENDING.add(tmp)
+    try:
+        plot_belief(result, mission, tmp)
+        tmp.replace(out)
+    finally:
+        tmp.unlink(missing_ok=True)
+        PENDING.discard(tmp)
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -631,6 +639,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--figure", metavar="FILE", help="also draw the state's belief (as simulate's belief.png) "
                     "into FILE (.png, .pdf or .svg)")
     sp.add_argument("--force", action="store_true", help="replace the figure file if it exists")
+    sp.add_argument("--pose", type=_pose, metavar="X,Y,HEADING", help="the rover's pose, to draw a state with no "
+                    "step yet (after a step the logged poses are drawn)")
 
     sp = add("plan", cmd_plan, "print the next action from a saved state (the state file is only read: the "
              "same state gives the same action; 'observe' advances it)", planners_epilog())

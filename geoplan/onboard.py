@@ -266,11 +266,12 @@ def observe_step(mission: Mission, path: str | Path, pose_before: Pose, action: 
     return entry
 
 
-def state_result(mission: Mission, state: RoverState):
+def state_result(mission: Mission, state: RoverState, pose: Pose | None = None):
     """A :class:`~geoplan.simulate.MissionResult` view of a saved state, for the simulator's
-    figures: the belief, the map, the path (from the logged poses) and each step's sensor and
-    local readings (from the log).  On board the truth is unknown: the accuracy is NaN and the
-    world's target maps are constant (no true borders are drawn)."""
+    figures: the belief, the map, the path (from the logged poses; ``pose``, the rover's pose,
+    is the whole path of a state with no step yet) and each step's sensor and local readings
+    (from the log).  On board the truth is unknown: the accuracy is NaN and the world's target
+    maps are constant (no true borders are drawn)."""
     from .simulate import MissionResult
     from .world import World
 
@@ -279,6 +280,11 @@ def state_result(mission: Mission, state: RoverState):
     path = []
     if state.start is not None:
         path = [Pose(*state.start)] + [Pose(*e["pose"]) for e in state.log]
+    elif pose is not None:
+        path = [pose]
+    else:
+        raise StateError("the state has no step yet, so it holds no pose of the rover: give the pose with "
+                         "--pose X,Y,HEADING to draw it")
     observations: list[Observation | None] = []
     for e in state.log:
         o = e.get("observation", {})
@@ -294,5 +300,7 @@ def state_result(mission: Mission, state: RoverState):
            "seed": state.seed, "budget": nan, "grid": [mission.rows, mission.cols], "target": target,
            "start": state.start, "initial_entropy": state.initial_entropy, "steps": state.log,
            "final": {"steps": len(state.log), "budget_spent": nan, "information_gain": state.initial_entropy - h,
-                     "accuracy": nan, "uniform_accuracy": nan, "instances_seen": len(state.rmap.known)}}
+                     "accuracy": nan,
+                     "uniform_accuracy": sum(mission.rows * mission.cols / mission.model.variables[t].card
+                                             for t in belief.targets), "instances_seen": len(state.rmap.known)}}
     return MissionResult(log, {}, world, belief, state.rmap, path, observations, [belief.marginals_flat()])

@@ -312,3 +312,273 @@ def test_bad_pose_is_a_usage_error(onboard: tuple[Mission, Path], capsys: pytest
             main(["plan", str(mission.source), "--state", str(state_file), "--pose", pose])
         assert info.value.code == 2
         assert message in capsys.readouterr().err
+
+
+# -- plan only reads; the state's fingerprint; readings checked ----------------------------
+@pytest.mark.parametrize("planner,options", [("random", []), ("greedy", ["--option", "samples=3"]),
+                                             ("mcts", ["--option", "iterations=15"])])
+def test_plan_three_times_one_answer_and_an_unchanged_file(onboard: tuple[Mission, Path], planner: str,
+                                                           options: list[str],
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    mission, state_file = onboard
+    status, _, err = _run(capsys, ["init", str(mission.source), "--state", str(state_file), "--planner", planner,
+                                   "--seed", "4", *options])
+    assert status == 0, err
+    before = state_file.read_bytes()
+    answers = set()
+    for _ in range(3):
+        status, out, err = _run(capsys, ["plan", str(mission.source), "--state", str(state_file), "--pose", "5,5,0"])
+        assert status == 0, err
+        answers.add(out)
+        assert state_file.read_bytes() == before
+    assert len(answers) == 1
+
+
+def test_decisions_differ_between_steps_and_seeds(onboard: tuple[Mission, Path]) -> None:
+    """The per-decision generator depends on the step and the seed (not one number for ever)."""
+    from geoplan.simulate import decision_rng
+
+    draws = {(s, k): decision_rng(s, k).integers(0, 2**62) for s in (0, 1) for k in (0, 1, 2)}
+    assert len(set(draws.values())) == 6
+    mission, state_file = onboard
+    init_state(mission, state_file, seed=2, planner="random")
+    pose = Pose(5, 5, 0)
+    picked = []
+    for _ in range(8):  # random moves without reading (free ones only)
+        picked.append(plan_step(mission, state_file, pose).name)
+        observe_step(mission, state_file, pose, find_action(mission, "left45+none"), None)
+        pose = Pose(5, 5, (pose.heading + 1) % 8)
+    assert len(set(picked)) > 1
+
+
+def test_reuse_tree_lives_only_in_simulate(mars_pack: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                           caplog: pytest.LogCaptureFixture) -> None:
+    """On board each plan searches a new tree: with reuse_tree=true the loop plays as simulate
+    with reuse_tree=false (and plan says so)."""
+    path = _write(tmp_path, mission_text(mars_pack))
+    seed, budget = 6, 10
+    opts = ["--option", "iterations=20"]
+    with caplog.at_level("WARNING"):
+        state_file, _, _ = play_onboard(capsys, path, "mcts", seed, budget, [*opts, "--option", "reuse_tree=true"],
+                                        tmp_path)
+    assert "reused tree lives only in memory" in caplog.text
+    fresh = simulate_log(capsys, path, "mcts", seed, budget, [*opts, "--option", "reuse_tree=false"], tmp_path / "a")
+    state = load_state(state_file, load_mission(path))
+    assert state.log == [{k: v for k, v in e.items() if k not in ("accuracy", "planner")} for e in fresh["steps"]]
+
+
+def _other_knowledge(mars_pack: Path, tmp: Path) -> Path:
+    """The Mars mission with the rock density 0.011 instead of 0.01 (same name)."""
+    knowledge = (mars_pack / "knowledge.yaml").read_text(encoding="utf-8")
+    assert "probability: 0.01\n" in knowledge
+    (tmp / "other.knowledge.yaml").write_text(knowledge.replace("probability: 0.01\n", "probability: 0.011\n"),
+                                              encoding="utf-8")
+    text = mission_text(mars_pack, "{x: 5, y: 5, heading: 0}").replace(str(mars_pack / "knowledge.yaml"),
+                                                                        str(tmp / "other.knowledge.yaml"))
+    return _write(tmp, text, "other-knowledge.yaml")
+
+
+def test_other_settings_are_refused_after_ten_steps(onboard: tuple[Mission, Path], mars_pack: Path,
+                                                     tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    mission, state_file = onboard
+    init_state(mission, state_file, seed=1, budget=40, planner="fixed")
+    pose = Pose(5, 5, 0)
+    for _ in range(10):
+        a = plan_step(mission, state_file, pose)
+        observe_step(mission, state_file, pose, a, None if a.sensor is None else _reading(mission, a, pose, state_file))
+        pose = __import__("geoplan.rover", fromlist=["apply_motion"]).apply_motion(pose, a.motion)
+    state = load_state(state_file, mission)
+    assert len(state.log) == 10
+    assert state.fingerprint == fingerprint(mission, planner_settings("fixed"))  # kept through every step
+    saved = json.loads(str(np.load(state_file)["meta"]))
+    assert saved["fingerprint"] == state.fingerprint and saved["planner"]["name"] == "fixed"
+    before = state_file.read_bytes()
+    # other knowledge (one density changed)
+    other = load_mission(_other_knowledge(mars_pack, tmp_path))
+    with pytest.raises(StateError, match="the knowledge differs") as info:
+        load_state(state_file, other)
+    assert "mission differs" not in str(info.value)
+    # another mission around the same knowledge: a motion costs more; another grid
+    dearer = _write(tmp_path, mission_text(mars_pack, "{x: 5, y: 5, heading: 0}").replace(
+        "forward: {turn: 0, advance: 1}", "forward: {turn: 0, advance: 1, cost: 0.5}"), "dearer.yaml")
+    with pytest.raises(StateError, match=r"the mission differs \(its motions") as info:
+        load_state(state_file, load_mission(dearer))
+    assert "knowledge differs" not in str(info.value)
+    bigger = _write(tmp_path, mission_text(mars_pack, "{x: 5, y: 5, heading: 0}").replace(
+        "rows: 12, cols: 12", "rows: 13, cols: 12"), "bigger.yaml")
+    with pytest.raises(StateError, match="its grid was 12x12 cells of 10 sub-cells, now 13x12 of 10"):
+        load_state(state_file, load_mission(bigger))
+    # other planner settings, on the command line: named in the message
+    for args, shown in ((["--planner", "random"], "not random"), (["--planner", "greedy"], "not greedy (samples=20)"),
+                        (["--option", "samples=3"], "planner 'fixed' does not take the option")):
+        status, out, err = _run(capsys, ["plan", str(mission.source), "--state", str(state_file),
+                                         "--pose", _pose_arg(pose), *args])
+        assert status == 1 and out == "" and shown in err and "Traceback" not in err, err
+        if "--planner" in args:
+            assert "the planner settings differ: this state was made for planner fixed" in err
+    status, _, err = _run(capsys, ["observe", str(other.source), "--state", str(state_file), "--pose",
+                                   _pose_arg(pose), "--action", "forward+none"])
+    assert status == 1 and "the knowledge differs" in err
+    assert state_file.read_bytes() == before  # every refusal left the file alone
+
+
+def test_planner_options_are_part_of_the_fingerprint(onboard: tuple[Mission, Path]) -> None:
+    mission, state_file = onboard
+    init_state(mission, state_file, planner="greedy", options={"samples": 3})
+    with pytest.raises(StateError, match=r"made for planner greedy \(samples=3\), not greedy \(samples=4\)"):
+        plan_step(mission, state_file, Pose(5, 5, 0), "greedy", options={"samples": 4})
+    a = plan_step(mission, state_file, Pose(5, 5, 0), "greedy", options={"samples": 3})
+    assert plan_step(mission, state_file, Pose(5, 5, 0)) == a
+    # the defaults filled in: samples=20 and no option are the same settings
+    init_state(mission, state_file, planner="greedy")
+    assert plan_step(mission, state_file, Pose(5, 5, 0), "greedy", options={"samples": 20}).sensor is not None
+
+
+def test_an_older_state_format_is_refused(onboard: tuple[Mission, Path]) -> None:
+    from geoplan.state import STATE_FORMAT
+
+    mission, state_file = onboard
+    init_state(mission, state_file)
+    with np.load(state_file) as data:
+        arrays = {k: data[k] for k in data.files}
+    meta = json.loads(str(arrays["meta"]))
+    meta["format"] = 2
+    meta["fingerprint"] = ""
+    arrays["meta"] = np.array(json.dumps(meta))
+    old = state_file.with_name("old.npz")
+    np.savez_compressed(old, **arrays)
+    with pytest.raises(StateError, match=f"has format 2; this version of geoplan reads format {STATE_FORMAT} only"):
+        load_state(old, mission)
+
+
+def _camera_reading(mission: Mission, state_file: Path, pose: Pose) -> dict:
+    from geoplan.rover import apply_motion
+
+    action = find_action(mission, "forward+camera")
+    return observation_to_json(_reading(mission, action, pose, state_file)), apply_motion(pose, action.motion)
+
+
+def _mutations(mission: Mission) -> list[tuple[str, object, str]]:
+    def claim_500(d: dict) -> None:
+        d["searched"] = [[d["searched"][0][0], d["searched"][0][1], 500]] + d["searched"][1:]
+
+    def outside(d: dict) -> None:
+        d["covered"].append([0, 0])
+
+    def unknown_plate(d: dict) -> None:
+        d["instances"].append({"plate": "boulder", "pos": d["covered"][0], "cell": [0, 0], "values": {}})
+
+    def instance_elsewhere(d: dict) -> None:
+        d["instances"].append({"plate": "rock", "pos": [0, 0], "cell": [0, 0], "values": {}})
+
+    def bad_state(d: dict) -> None:
+        inst = d["instances"][0]
+        inst["values"] = {k: 9 for k in inst["values"]}
+
+    def bad_variable(d: dict) -> None:
+        d["instances"][0]["values"] = {"U": 0}
+
+    def wrong_cell(d: dict) -> None:
+        d["cell"] = [0, 0]
+
+    def twice(d: dict) -> None:
+        d["instances"].append(dict(d["instances"][0]))
+
+    def cell_values(d: dict) -> None:
+        d["cell_values"] = {"U": 0}
+
+    return [("claims 500", claim_500, "it counts 500 new sub-cell(s) in cell (row, col)"),
+            ("outside", outside, "lie outside the footprint"),
+            ("plate", unknown_plate, "plate 'boulder', which the knowledge does not declare"),
+            ("elsewhere", instance_elsewhere, "not among the covered sub-cells"),
+            ("state", bad_state, "state 9 of"),
+            ("variable", bad_variable, "reads 'U', which sensor 'camera' does not read"),
+            ("cell", wrong_cell, "the rover is in"),
+            ("twice", twice, "two instances of 'rock'"),
+            ("cell_values", cell_values, "its cell readings go in 'cell_readings'")]
+
+
+def test_observe_refuses_readings_that_do_not_fit(onboard: tuple[Mission, Path], tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    mission, state_file = onboard
+    init_state(mission, state_file, seed=0)
+    pose = Pose(5, 5, 0)
+    good, after = _camera_reading(mission, state_file, pose)
+    assert good["searched"] and good["instances"]  # the mutations below need both
+    before = state_file.read_bytes()
+    reading = tmp_path / "r.json"
+    for label, mutate, message in _mutations(mission):
+        bad = json.loads(json.dumps(good))
+        mutate(bad)
+        reading.write_text(json.dumps(bad), encoding="utf-8")
+        status, out, err = _run(capsys, ["observe", str(mission.source), "--state", str(state_file), "--pose",
+                                         _pose_arg(pose), "--action", "forward+camera", "--reading", str(reading)])
+        assert status == 1 and out == "" and "Traceback" not in err, (label, err)
+        assert message in err and "the state is unchanged" in err, (label, err)
+        assert state_file.read_bytes() == before, label
+    # the reading as taken is accepted; the same reading again claims sub-cells searched now
+    reading.write_text(json.dumps(good), encoding="utf-8")
+    args = ["observe", str(mission.source), "--state", str(state_file), "--pose", _pose_arg(pose), "--action",
+            "forward+camera", "--reading", str(reading)]
+    assert _run(capsys, args)[0] == 0
+    again = state_file.read_bytes()
+    # from the same pose again (turn 180 twice: back where the rover was after the first step)
+    status, _, err = _run(capsys, ["observe", str(mission.source), "--state", str(state_file), "--pose",
+                                   f"{after.x},{after.y},{(after.heading + 4) % 8}", "--action", "turn180+camera",
+                                   "--reading", str(reading)])
+    assert status == 1 and "but its covered sub-cells hold 0 of that cell not searched before" in err, err
+    assert state_file.read_bytes() == again
+
+
+def test_observe_checks_local_readings(onboard: tuple[Mission, Path]) -> None:
+    from geoplan.sensors import Observation
+
+    mission, state_file = onboard
+    init_state(mission, state_file)
+    action = find_action(mission, "left45+uv")
+    good = _reading(mission, action, Pose(5, 5, 0), state_file)
+    var = next(iter(good.cell_values))
+    for obs, message in ((Observation("uv", good.cell, cell_values={var: 7}), f"state 7 of '{var}' does not exist"),
+                         (Observation("uv", good.cell, cell_values={"L": 0}), "reads 'L', which sensor 'uv'"),
+                         (Observation("uv", good.cell, searched={good.cell: 1}), "sensor 'uv' is local")):
+        with pytest.raises(StateError, match=message):
+            observe_step(mission, state_file, Pose(5, 5, 0), action, obs)
+    assert load_state(state_file, mission).log == []
+    observe_step(mission, state_file, Pose(5, 5, 0), action, good)
+
+
+def test_status_summarises_and_draws(onboard: tuple[Mission, Path], tmp_path: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    mission, state_file = onboard
+    init_state(mission, state_file, seed=5, budget=20, planner="fixed")
+    src = str(mission.source)
+    figure = tmp_path / "belief0.png"
+    status, out, err = _run(capsys, ["status", src, "--state", str(state_file), "--figure", str(figure)])
+    assert status == 1 and "give the pose with --pose" in err and not figure.exists()
+    status, out, err = _run(capsys, ["status", src, "--state", str(state_file), "--figure", str(figure),
+                                     "--pose", "5,5,0"])
+    assert status == 0, err
+    assert "0 step(s)" in out and "planner fixed, seed 5" in out and figure.read_bytes()[:4] == b"\x89PNG"
+    pose = Pose(5, 5, 0)
+    from geoplan.rover import apply_motion
+
+    for _ in range(4):
+        a = plan_step(mission, state_file, pose)
+        observe_step(mission, state_file, pose, a, None if a.sensor is None else _reading(mission, a, pose, state_file))
+        pose = apply_motion(pose, a.motion)
+    before = state_file.read_bytes()
+    status, out, err = _run(capsys, ["status", src, "--state", str(state_file), "--json"])
+    info = json.loads(out)
+    state = load_state(state_file, mission)
+    assert info["steps"] == 4 and info["planner"] == {"name": "fixed", "options": {}} and info["seed"] == 5
+    assert info["fingerprint"] == state.fingerprint
+    assert info["information_gain"] == pytest.approx(state.initial_entropy - state.belief.entropy(), abs=1e-8)
+    assert info["budget_left"] == pytest.approx(state.budget)
+    figure = tmp_path / "belief4.png"
+    status, out, err = _run(capsys, ["status", src, "--state", str(state_file), "--figure", str(figure)])
+    assert status == 0 and f"wrote {figure}" in out, err
+    assert figure.stat().st_size > 10_000 and sorted(p.name for p in tmp_path.glob("*.png")) == [
+        "belief0.png", "belief4.png"]
+    status, _, err = _run(capsys, ["status", src, "--state", str(state_file), "--figure", str(figure)])
+    assert status == 1 and "--force" in err
+    assert state_file.read_bytes() == before
