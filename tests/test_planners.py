@@ -336,17 +336,42 @@ def _state(mission: Mission, pose: Pose, budget: float) -> MissionState:
                         RoverMap(mission.rows, mission.cols, mission.subgrid))
 
 
+def _played(planner: FixedPlanner, state: MissionState):
+    """Plan, then hear the action played (as the mission loop does)."""
+    from geoplan.sensors import Observation
+
+    a = planner.plan(state)
+    assert planner.plan(state) == a  # plan alone does not move the pattern on
+    planner.update(a, Observation("none", state.pose.cell))
+    return a
+
+
 def test_fixed_planner_follows_the_pattern(small: Mission) -> None:
     planner = FixedPlanner(small, np.random.default_rng(0))
-    names = [planner.plan(_state(small, Pose(5, 5, 0), 100.0)).name for _ in range(7)]
+    names = [_played(planner, _state(small, Pose(5, 5, 0), 100.0)).name for _ in range(7)]
     assert names == ["stay+camera", "left90+camera", "turn180+camera", "left90+uv", "forward+none",
                      "stay+camera", "left90+camera"]
+    assert planner.get_state() == {"k": 7}
 
 
 def test_fixed_planner_skips_an_unaffordable_reading(small: Mission) -> None:
     planner = FixedPlanner(small, np.random.default_rng(0))
     planner.set_state({"k": 3})  # next: left90+uv
     assert planner.plan(_state(small, Pose(5, 5, 0), 5.0)).name == "forward+none"
+    assert planner.get_state() == {"k": 3}
+    _played(planner, _state(small, Pose(5, 5, 0), 5.0))
+    assert planner.get_state() == {"k": 5}
+
+
+def test_fixed_planner_moves_past_a_turned_step_and_ignores_other_actions(small: Mission) -> None:
+    from geoplan.onboard import find_action
+    from geoplan.sensors import Observation
+
+    planner = FixedPlanner(small, np.random.default_rng(0))
+    planner.set_state({"k": 4})  # next: forward
+    planner.update(find_action(small, "forward(left90)+none"), Observation("none", (5, 11)))
+    assert planner.get_state() == {"k": 5}
+    planner.update(find_action(small, "right45+camera"), Observation("camera", (5, 11)))  # not in the pattern
     assert planner.get_state() == {"k": 5}
 
 

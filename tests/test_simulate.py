@@ -290,6 +290,43 @@ def test_mission_rngs_and_start_pose(small: Mission) -> None:
     assert start_pose(fixed, mission_rngs(0)["start"]) == Pose(3, 4, 5)
 
 
+def test_each_decision_draws_from_its_own_generator(small: Mission) -> None:
+    """Decision k's planner generator is the k-th child of the planner's stream, set before
+    the decision whatever earlier decisions drew (docs/model.md section 14)."""
+    from geoplan.planners import register_planner
+    from geoplan.planners.base import _BUILTIN
+    from geoplan.simulate import PLANNER_STREAM, decision_rng
+
+    seed = 11
+    stream = np.random.SeedSequence(seed).spawn(4)[PLANNER_STREAM]
+    children = stream.spawn(5)
+    for k in range(5):
+        assert decision_rng(seed, k).random(4).tolist() == np.random.default_rng(children[k]).random(4).tolist()
+    seen: list[list[float]] = []
+
+    class Recorder:
+        name = "recorder"
+
+        def __init__(self, mission: Mission, rng: np.random.Generator) -> None:
+            self.rng = rng
+
+        def plan(self, state: MissionState):
+            seen.append(self.rng.random(2).tolist())
+            self.rng.random(state.step * 7)  # draw more at some steps: the next decision must not care
+            return state.available()[0]
+
+        def update(self, action, observation) -> None:
+            pass
+
+    register_planner("recorder", Recorder)
+    try:
+        result = run_mission(small.with_budget(5), "recorder", seed)
+    finally:
+        del _BUILTIN["recorder"]
+    assert len(seen) == len(result.log["steps"]) >= 5
+    assert seen == [decision_rng(seed, k).random(2).tolist() for k in range(len(seen))]
+
+
 def test_random_start_avoids_obstacles(small: Mission) -> None:
     obstacles = np.ones((12, 12), dtype=bool)
     obstacles[7, 2] = False
