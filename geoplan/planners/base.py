@@ -7,6 +7,17 @@ names a factory ``factory(mission, rng, **options) -> Planner``).  A planner may
 ``finished(state) -> bool``, true when it has nothing left to do although some action is
 still affordable (the fixed pattern, once none of its paying steps is); the mission then
 ends (:func:`planner_finished`).
+
+Two rules make a planner repeatable on board (docs/model.md section 14).  It draws its
+randomness, during ``plan``, from the generator it was built with: before decision k the
+mission loop sets that generator in place to ``decision_rng(seed, k)``
+(:func:`geoplan.simulate.reseed_for_decision`), so a planner that derives generators of its
+own in its constructor falls outside the rule.  And ``plan`` changes nothing that must
+survive the step: what the planner carries from one step to the next is moved on in
+``update`` and saved through ``get_state()`` / ``set_state(dict)`` (JSON-ready), because on
+board ``plan`` runs in a process that writes nothing back and ``observe`` rebuilds the
+planner to call ``update``.  What lives only in memory (MCTS's reused tree) is lost between
+on-board steps.
 """
 
 from __future__ import annotations
