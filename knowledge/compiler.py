@@ -9,7 +9,6 @@ with every spatial CPT expanded per docs/model.md section 5.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, field
 

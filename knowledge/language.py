@@ -240,7 +240,7 @@ class KnowledgeModel:
         lines = [f"domain {self.domain.name} {self.domain.version}".rstrip()]
         if self.domain.description:
             lines.append(f"  {self.domain.description.strip().splitlines()[0]}")
-        lines.append(f"plates: " + ", ".join(
+        lines.append("plates: " + ", ".join(
             p.name + (f" (inside {p.inside}" + (", with density" if p.density else "") + ")"
                       if p.is_instance else "") for p in self.plates.values()))
         lines.append(f"variables: {len(self.variables)}  parameters: {self.n_parameters}")

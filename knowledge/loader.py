@@ -11,7 +11,6 @@ from __future__ import annotations
 import difflib
 import itertools
 import math
-import re
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -20,6 +19,7 @@ import numpy as np
 from ._yaml import NONDECIMAL_HINT, Node, parse_yaml, read_yaml
 from .errors import Diagnostic, Diagnostics, KnowledgeError
 from .language import CELL, ROLES, Density, Domain, Kernel, KnowledgeModel, Plate, Sensor, Variable
+from .names import NAME_RE, STATE_RE
 
 __all__ = ["load", "loads", "validate", "resolve_path", "SUM_TOLERANCE", "MAX_RADIUS"]
 
@@ -31,10 +31,6 @@ MIN_SIGMA = 1e-3
 MAX_RADIUS = 10
 FORMAT_VERSION = 1
 
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
-#: State names are free text (imported networks use e.g. '0-5', '>=7.5' or '[0,5)'): anything
-#: YAML can quote, except control characters (line breaks, tabs) and spaces at the ends.
-_STATE = re.compile(r"^[^\s\x00-\x1f\x7f](?:[^\x00-\x1f\x7f]*[^\s\x00-\x1f\x7f])?$")
 _TOP_KEYS = ("geoplan", "domain", "plates", "variables", "sensors")
 _DOMAIN_KEYS = ("name", "version", "description", "authors", "references")
 _PLATE_KEYS = ("description", "inside", "density")
@@ -234,7 +230,7 @@ class _Checker:
         return str(node.value)
 
     def name(self, node: Node | tuple[int, int], text: str, what: str) -> bool:
-        if not _NAME.match(text):
+        if not NAME_RE.match(text):
             self.err(node, f"{what} '{text}' is not a valid name",
                      "use letters, digits, '_', '.', '-', starting with a letter or '_'", key=text)
             return False
@@ -246,7 +242,7 @@ class _Checker:
         return True
 
     def state_name(self, node: Node | tuple[int, int], text: str, owner: str) -> bool:
-        if not _STATE.match(text):
+        if not STATE_RE.match(text):
             self.err(node, f"state '{text}' of '{owner}' is not a valid state name",
                      "a state name may be any text (quote it if YAML would read it otherwise) but not be empty, "
                      "start or end with spaces, or hold line breaks, tabs or other control characters",

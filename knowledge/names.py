@@ -24,7 +24,13 @@ from __future__ import annotations
 import re
 from typing import NamedTuple
 
-__all__ = ["NodeName", "node_name", "parse_node_name", "count_node_name"]
+__all__ = ["NodeName", "node_name", "parse_node_name", "count_node_name", "NAME_RE", "STATE_RE"]
+
+#: A valid name of a variable, plate or sensor in the knowledge language.
+NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
+#: State names are free text (imported networks use e.g. '0-5', '>=7.5' or '[0,5)'): anything
+#: YAML can quote, except control characters (line breaks, tabs) and spaces at the ends.
+STATE_RE = re.compile(r"^[^\s\x00-\x1f\x7f](?:[^\x00-\x1f\x7f]*[^\s\x00-\x1f\x7f])?$")
 
 _PATTERN = re.compile(
     r"^(?P<var>[A-Za-z_][A-Za-z0-9_.\-]*)"
