@@ -258,14 +258,10 @@ class TiledNetwork:
         weight : ndarray of float64, shape (rows * cols, W)
             The normalised weights, 0 on padding.
         """
-        wins = [self.window(variable, cell) for cell in self.cells]
-        width = max(len(cells) for cells, _ in wins)
-        index = -np.ones((len(wins), width), dtype=np.int64)
-        weight = np.zeros((len(wins), width))
-        for i, (cells, w) in enumerate(wins):
-            index[i, : len(cells)] = [r * self.cols + c for r, c in cells]
-            weight[i, : len(cells)] = w
-        return index, weight
+        k = self.model.variables[variable].kernel
+        if k is None:
+            return np.arange(self.rows * self.cols, dtype=np.int64)[:, None], np.ones((self.rows * self.cols, 1))
+        return k.window_arrays(self.rows, self.cols)
 
     def copies(self) -> list[tuple[str, str, tuple[int, int], int | None, int]]:
         """Every node of the expanded network: (name, variable, cell, instance, reading)."""

@@ -72,6 +72,29 @@ class Kernel:
         w = np.exp(-d2 / (2.0 * self.sigma**2))
         return cells, w / w.sum()
 
+    def window_arrays(self, rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+        """The windows of every cell of a ``rows`` x ``cols`` grid as padded arrays.
+
+        Returns
+        -------
+        index : ndarray of int64, shape (rows * cols, W)
+            Flat cell indices (``r * cols + c``) of each window (row-major), padded with -1.
+        weight : ndarray of float64, shape (rows * cols, W)
+            The normalised weights, 0 on padding.
+
+        >>> idx, w = Kernel("L", sigma=1.0, radius=1).window_arrays(1, 3)
+        >>> idx.tolist()
+        [[0, 1, -1], [0, 1, 2], [1, 2, -1]]
+        """
+        wins = [self.window((r, c), rows, cols) for r in range(rows) for c in range(cols)]
+        width = max(len(cells) for cells, _ in wins)
+        index = -np.ones((len(wins), width), dtype=np.int64)
+        weight = np.zeros((len(wins), width))
+        for i, (cells, w) in enumerate(wins):
+            index[i, : len(cells)] = [r * cols + c for r, c in cells]
+            weight[i, : len(cells)] = w
+        return index, weight
+
 
 @dataclass(frozen=True)
 class Density:

@@ -37,3 +37,18 @@ def test_all_names_resolve(module: str) -> None:
 def test_the_console_script_is_the_cli() -> None:
     # the command starts in geoplan._cli_safety, which handles Ctrl-C before importing geoplan.cli
     assert CONFIG["project"]["scripts"]["geoplan"] == "geoplan._cli_safety:console"
+
+
+def test_beliefs_build_without_a_tiling_or_pgmpy() -> None:
+    """The engines take their kernel windows from the kernels themselves: building a belief on
+    either engine neither tiles the model (knowledge.compiler) nor imports pgmpy."""
+    import subprocess
+    import sys
+
+    code = ("import sys, knowledge\n"
+            "from knowledge.inference import new_belief\n"
+            "new_belief(knowledge.load('mars'), 5, 6, engine='tree')\n"
+            "new_belief(knowledge.load('mars'), 5, 6, engine='cluster')\n"
+            "print(sorted(m for m in ('pgmpy', 'knowledge.compiler') if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import KnowledgeError
-from ..language import CELL, KnowledgeModel
+from ..language import CELL, Kernel, KnowledgeModel
 
 __all__ = ["OnlinePlan", "compile_plan", "unsupported_reason"]
 
@@ -255,9 +255,8 @@ def compile_plan(model: KnowledgeModel, rows: int, cols: int) -> OnlinePlan:
         type_bare.append(repeatable(root))
     # readings of the target itself that have children are not possible (readings are leaves)
     # windows: one per distinct kernel, plus the trivial window
-    tiled = model.tile(rows, cols)
     kernel_vars = sorted({v for v in type_kernel_var if v})
-    windows = [tiled.window_arrays(v) for v in kernel_vars]
+    windows = [_kernel_of(model, v).window_arrays(rows, cols) for v in kernel_vars]
     width = max([w[0].shape[1] for w in windows] + [1])
     n_cells = rows * cols
     win_idx = -np.ones((len(windows) + 1, n_cells, width), dtype=np.int64)
@@ -298,3 +297,9 @@ def compile_plan(model: KnowledgeModel, rows: int, cols: int) -> OnlinePlan:
         chan_card=np.array([var[n].card for n in chan_names], dtype=np.int64), chan_cpt=pad(chan_cpts),
         win_idx=win_idx, win_w=win_w, density_target=density,
     )
+
+
+def _kernel_of(model: KnowledgeModel, variable: str) -> Kernel:
+    k = model.variables[variable].kernel
+    assert k is not None  # only variables with a kernel are listed
+    return k
