@@ -20,9 +20,10 @@ if TYPE_CHECKING:  # pragma: no cover - pgmpy is imported where a network is bui
     from pgmpy.factors.discrete import TabularCPD
     from pgmpy.models import DiscreteBayesianNetwork
 
+    from .language import KnowledgeModel, Variable
+
 from .errors import ExpansionTooLarge, KnowledgeError
-from .language import CELL, KnowledgeModel, Variable
-from .names import count_node_name, node_name
+from .names import CELL, count_node_name, node_name
 
 __all__ = ["template_network", "TiledNetwork", "expand_kernel_table", "MAX_CPD_ENTRIES", "MAX_TOTAL_ENTRIES"]
 

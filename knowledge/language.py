@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .names import CELL
+
 if TYPE_CHECKING:  # pragma: no cover
     from pgmpy.models import DiscreteBayesianNetwork
 
@@ -23,8 +25,6 @@ __all__ = [
 
 #: The roles a variable can play.
 ROLES = ("target", "latent", "observable")
-#: The name of the plate of the location grid.
-CELL = "cell"
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,10 @@ from __future__ import annotations
 import re
 from typing import NamedTuple
 
-__all__ = ["NodeName", "node_name", "parse_node_name", "count_node_name", "NAME_RE", "STATE_RE"]
+__all__ = ["NodeName", "node_name", "parse_node_name", "count_node_name", "NAME_RE", "STATE_RE", "CELL"]
+
+#: The name of the plate of the location grid.
+CELL = "cell"
 
 #: A valid name of a variable, plate or sensor in the knowledge language.
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
