@@ -732,9 +732,9 @@ def _main(argv: Sequence[str] | None) -> int:
     except Exception as exc:  # pragma: no cover - a bug, not bad input: say so, briefly
         if args.verbose:
             raise
-        from knowledge.interchange import _NUMPY_SCALAR
+        from knowledge.interchange import scalar_text
 
-        shown = _NUMPY_SCALAR.sub(r"\1", str(exc))  # 0.5, not np.float64(0.5)
+        shown = scalar_text(str(exc))  # 0.5, not np.float64(0.5)
         print(f"internal error: {type(exc).__name__}: {shown}\n    (run with --verbose for the traceback, and "
               "please report it)", file=sys.stderr)
         return 3
