@@ -68,7 +68,7 @@ def test_knowledge_never_imports_geoplan() -> None:
 # -- short reprs ---------------------------------------------------------------------------------------------
 def test_reprs_are_short_and_say_what_matters(mars_pack: Path, tmp_path: Path) -> None:
     model = knowledge.load("mars")
-    assert repr(model) == "<KnowledgeModel 'mars' v1.0.0: 10 variables (targets L), plates rock, 2 sensor(s)>"
+    assert repr(model) == "<KnowledgeModel 'mars' v1.1.0: 10 variables (targets L), plates rock, 2 sensor(s)>"
     assert "<table>" in model._repr_html_() and "<td>F_colour</td>" in model._repr_html_()
     grid = model.tile(3, 3)
     grid.add_instance("rock", (1, 1))

@@ -4,7 +4,7 @@
 geoplan: 1
 domain:
   name: mars
-  version: 1.0.0
+  version: 1.1.0
   description: >-
     Location type of each patch of ground on Mars, inferred from the rocks lying on it
     (seen by the mast camera) and from UV-reflective material (read by a local UV sensor).
@@ -21,9 +21,9 @@ plates:
     inside: cell
     density:
       # P(one rock-grid sub-cell holds a rock). With the mission's 20 x 20 sub-cells per
-      # location cell, 0.01 gives 4 rocks per cell on average. It does not depend on L,
+      # location cell, 0.005 gives 2 rocks per cell on average. It does not depend on L,
       # so that empty ground is not evidence (see README).
-      probability: 0.01
+      probability: 0.005
 
 variables:
   L:
@@ -39,11 +39,12 @@ variables:
     description: UV-reflective material in the ground of the cell
     states: [low, medium, high]
     parents: [L]
-    kernel: {parent: L, type: gaussian, sigma: 0.6, radius: 1}
+    # the ground's minerals stay where they formed: the own cell weighs 0.985 (README)
+    kernel: {parent: L, type: gaussian, sigma: 0.3, radius: 1}
     cpt:
-      desert:   {low: 0.7, medium: 0.2, high: 0.1}
-      riverbed: {low: 0.1, medium: 0.2, high: 0.7}
-      crater:   {low: 0.2, medium: 0.6, high: 0.2}
+      desert:   {low: 0.9, medium: 0.05, high: 0.05}
+      riverbed: {low: 0.05, medium: 0.05, high: 0.9}
+      crater:   {low: 0.05, medium: 0.9, high: 0.05}
 
   R:
     description: class of a rock
@@ -53,7 +54,8 @@ variables:
       sedimentary: sandstone or conglomerate laid down by water
       breccia: impact breccia of angular fragments
     parents: [L]
-    kernel: {parent: L, type: gaussian, sigma: 0.6, radius: 1}
+    # rocks travel (ejecta, stream cobbles): the own cell weighs 0.204, each side 0.124 (README)
+    kernel: {parent: L, type: gaussian, sigma: 1.0, radius: 1}
     cpt:
       desert:   {basalt: 0.75, sedimentary: 0.1, breccia: 0.15}
       riverbed: {basalt: 0.1, sedimentary: 0.8, breccia: 0.1}
@@ -112,11 +114,11 @@ sensors:
           grey:  {dark: 0.075, grey: 0.85, light: 0.075}
           light: {dark: 0.025, grey: 0.075, light: 0.9}
   uv:
-    description: local UV spectrometer reading the ground under the rover
+    description: local UV spectrometer reading the ground under the rover (near-ideal, as the paper's)
     readings:
       U:
         measures: B
         cpt:
-          low:    {low: 0.9, medium: 0.075, high: 0.025}
-          medium: {low: 0.075, medium: 0.85, high: 0.075}
-          high:   {low: 0.025, medium: 0.075, high: 0.9}
+          low:    {low: 0.97, medium: 0.02, high: 0.01}
+          medium: {low: 0.02, medium: 0.96, high: 0.02}
+          high:   {low: 0.01, medium: 0.02, high: 0.97}
