@@ -663,6 +663,8 @@ def belief_figure(result: "MissionResult", mission: "Mission") -> "Figure":
     rows, cols = mission.rows, mission.cols
     mask = covered_cells(result, mission)
     window = explored_window(mask, result.path)
+    # an on-board state (geoplan.onboard.state_result) has no truth: NaN accuracy, no borders
+    truth_known = bool(np.isfinite(float(result.log["final"].get("accuracy", np.nan))))
     views = camera_footprints(result, mission)
     readings = local_readings(result, mission)
     wx, wy = (window[1] - window[0], window[3] - window[2]) if window is not None else (cols, rows)
@@ -702,7 +704,9 @@ def belief_figure(result: "MissionResult", mission: "Mission") -> "Figure":
         for text in legend.get_texts():
             text.set_text(_wrap(text.get_text(), 18))
         if i == 0:
-            handles.append(Line2D([], [], color="#555555", lw=0.7, ls=(0, (2, 2)), label=f"true {target} borders"))
+            if truth_known:
+                handles.append(Line2D([], [], color="#555555", lw=0.7, ls=(0, (2, 2)),
+                                      label=f"true {target} borders"))
             handles.append(_explored_handle())
             last = {}
             for v in views:
@@ -733,9 +737,10 @@ def belief_figure(result: "MissionResult", mission: "Mission") -> "Figure":
                                   label=f"{sensor} reading ({len(mine)}), labelled {names}{note}"))
     log = result.log
     f = log["final"]
+    score = (f"accuracy {f['accuracy']:.1f} (uniform {f['uniform_accuracy']:.1f})" if truth_known
+             else "the truth is unknown on board")
     fig.suptitle(f"{log['planner']} planner, seed {log['seed']}, {f['steps']} steps: information gain "
-                 f"{f['information_gain']:.1f} bits, accuracy {f['accuracy']:.1f} (uniform "
-                 f"{f['uniform_accuracy']:.1f})", fontsize=_FONT + 2)
+                 f"{f['information_gain']:.1f} bits, {score}", fontsize=_FONT + 2)
     _bottom_legend(fig, handles)
     return fig
 
