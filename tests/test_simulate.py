@@ -354,7 +354,8 @@ PLANNERS = ("random", "fixed", "greedy")
 
 
 def _simulate_args(planner: str, out: Path) -> list[str]:
-    args = ["simulate", "mars", "--planner", planner, "--budget", "10", "--seed", "4", "-o", str(out), "-q"]
+    args = ["simulate", "mars", "--planner", planner, "--budget", "10", "--seed", "4", "-o", str(out), "-q",
+            "--figures", "none"]  # the logs are compared; figures have tests of their own
     return args + (["--option", "samples=5"] if planner == "greedy" else [])
 
 
