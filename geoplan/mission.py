@@ -393,10 +393,39 @@ class _MissionChecker:
                                    self.number(fm.get("offset"), "offset", None, None, False, 0.0) or 0.0)
             det = self.number(sm.get("detection"), "detection", 0, 1, False, 1.0)
             fd = self.number(sm.get("false_detection"), "false_detection", 0, 1, False, 0.0)
+            det, fd = self.detection_model(sm, name, kind, reads, model, det, fd)
             coverage = self.cell_coverage(sm, name, kind, reads, model)
             out[name] = SensorSpec(name, reads, kind, float(cost or 0.0), fp, float(det if det is not None else 1.0),
                                    float(fd or 0.0), coverage)
         return out
+
+    def detection_model(self, sm: dict[str, Node], name: str, kind: str, reads: str, model: Any,
+                        det: float | None, fd: float | None) -> tuple[float | None, float | None]:
+        """The detection model of a sensor (docs/model.md section 10.3): 0 < detection <= 1,
+        0 <= false_detection < detection; a sensor that may see clutter needs a density on the
+        plates it reads (the belief weighs a detection against clutter with it)."""
+        if det is not None and det <= 0.0:
+            self.err(sm["detection"], f"detection of '{name}' is {det:g}: a sensor that never sees an instance "
+                     "reads nothing", "give a detection probability above 0 (1 for a perfect sensor)", key="detection")
+            return 1.0, fd
+        if det is not None and fd is not None and fd >= det and "false_detection" in sm:
+            self.err(sm["false_detection"], f"false_detection of '{name}' is {fd:g}, not below its detection "
+                     f"{det:g}: a detection would say nothing about an instance being there",
+                     "give a false-detection probability below the detection probability", key="false_detection")
+            return det, 0.0
+        for key in ("detection", "false_detection"):
+            if key in sm and kind != "footprint":
+                self.warn(sm[key], f"{key} of '{name}' is ignored: only footprint sensors detect instances",
+                          f"remove '{key}' from the local sensor '{name}'", key=key)
+        if fd and kind == "footprint" and model is not None and reads in getattr(model, "sensors", {}):
+            plates = {model.variables[r].plate for r in model.sensors[reads].readings}
+            for pname in sorted(p for p in plates if p in model.plates and p in model.instance_plates):
+                if model.plates[pname].density is None:
+                    self.err(sm["false_detection"], f"sensor '{name}' may see clutter (false_detection {fd:g}) "
+                             f"but plate '{pname}' has no density, so the belief cannot weigh a detection against "
+                             "clutter", f"give plate '{pname}' a density in the knowledge file, or set "
+                             "false_detection to 0", key="false_detection")
+        return det, fd
 
     def side(self, node: Node | None, what: str, sensor: str) -> float:
         """One side of a footprint, in sub-cells: a number above 0."""

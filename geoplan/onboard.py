@@ -249,7 +249,7 @@ def observe_step(mission: Mission, path: str | Path, pose_before: Pose, action: 
         check_reading(mission, state.rmap, pose, obs)
     planner = _planner(mission, state)  # what it carries moves on with the step, as in simulate
     if obs is not None:
-        assimilate(state.belief, state.rmap, obs)
+        assimilate(state.belief, state.rmap, obs, mission.sensors.get(obs.sensor))
         state.belief.converge()  # the converged belief, as in simulate (docs/model.md section 8.2)
     planner.update(action, obs if obs is not None else Observation("none", pose.cell))
     if hasattr(planner, "get_state"):

@@ -318,12 +318,15 @@ def observe_world(world: World, spec: SensorSpec, pose: Pose, rmap: RoverMap, rn
     return obs
 
 
-def assimilate(belief: AnyBelief, rmap: RoverMap, obs: Observation) -> float:
+def assimilate(belief: AnyBelief, rmap: RoverMap, obs: Observation, spec: SensorSpec | None = None) -> float:
     """Fold an observation into the belief and the map; returns the entropy change (bits).
 
     New instances are added first, then each searched cell's count of new sub-cells is
-    recorded (density evidence), then every instance's readings are folded in.
+    recorded (density evidence, under ``spec``'s detection rates: docs/model.md section
+    10.3), then every instance's readings are folded in.  With a false-detection rate, each
+    detection in a sub-cell searched for the first time may be clutter.
     """
+    det, fdet = (1.0, 0.0) if spec is None or spec.kind != "footprint" else (spec.detection, spec.false_detection)
     dh = 0.0
     for r, value in obs.cell_values.items():
         dh += belief.update(r, obs.cell, value)
@@ -332,15 +335,25 @@ def assimilate(belief: AnyBelief, rmap: RoverMap, obs: Observation) -> float:
     # the density evidence counts the instances found in sub-cells searched for the first time
     # (with imperfect detection a rock missed before may turn up in one searched already)
     found: dict[tuple[str, tuple[int, int]], int] = {}
-    for inst in obs.instances:
+    first: set[int] = set()
+    for j, inst in enumerate(obs.instances):
         if (inst.plate, inst.pos[0], inst.pos[1]) not in rmap.known and not rmap.searched[inst.pos[1], inst.pos[0]]:
             found[(inst.plate, inst.cell)] = found.get((inst.plate, inst.cell), 0) + 1
+            first.add(j)
     keyed = [(inst, rmap.recognise(belief, inst.plate, inst.pos, inst.cell)) for inst in obs.instances]
+    if fdet > 0.0:
+        for j in sorted(first):
+            inst, i = keyed[j]
+            belief.may_be_clutter(inst.plate, inst.cell, i, det, fdet)
     if obs.covered is not None:
         rmap.mark_searched(obs.covered)
     for cell, n in obs.searched.items():
         for plate in belief.model.instance_plates:
-            dh += belief.survey(plate, cell, n, found=found.get((plate, cell), 0))
+            if (det, fdet) == (1.0, 0.0):
+                dh += belief.survey(plate, cell, n, found=found.get((plate, cell), 0))
+            else:
+                dh += belief.survey(plate, cell, n, found=found.get((plate, cell), 0), detection=det,
+                                    false_detection=fdet)
     # the readings of the view's instances in one propagation where the engine offers it (the
     # general engine converges once for the whole view instead of once per instance)
     h0 = belief.entropy()
@@ -396,24 +409,55 @@ def observe_belief(belief: AnyBelief, rmap: RoverMap, spec: SensorSpec, pose: Po
             members.append((cell, rmap.known[(plate, pos[0], pos[1])]))
             positions.append(pos)
         cells = list(per_cell)
-        if belief.has_density(plate) and cells:
+        perfect = spec.detection == 1.0 and spec.false_detection == 0.0
+        clutter = np.zeros(len(cells), dtype=np.int64)
+        if belief.has_density(plate) and cells and perfect:
             counts = belief.sample_instance_counts(plate, cells, [len(per_cell[c]) for c in cells], rng)
+        elif belief.has_density(plate) and cells:  # docs/model.md section 10.3: misses and clutter
+            counts, clutter = belief.sample_detections(plate, cells, [len(per_cell[c]) for c in cells], rng,
+                                                       spec.detection, spec.false_detection)
         else:
             counts = np.zeros(len(cells), dtype=np.int64)
-        for cell, k in zip(cells, counts):
+        is_clutter: list[bool] = [False] * len(members)
+        for cell, k, kc in zip(cells, counts, clutter):
             subs = per_cell[cell]
+            k_all = int(k) + int(kc)
+            fresh: list[int] = []
             if update_map:
-                for j in np.sort(rng.choice(len(subs), size=int(k), replace=False)):
+                for j in np.sort(rng.choice(len(subs), size=k_all, replace=False)):
                     pos = (int(subs[j][0]), int(subs[j][1]))
-                    members.append((cell, rmap.recognise(belief, plate, pos, cell)))
+                    fresh.append(rmap.recognise(belief, plate, pos, cell))
                     positions.append(pos)
             else:  # a look-ahead: where the new instances lie does not matter
-                for i in belief.add_instances(plate, cell, int(k)):
-                    members.append((cell, i))
-                    positions.append((-1, -1))
-            dh += belief.survey(plate, cell, len(subs))
-        values, d = belief.sample_and_update(plate, members, reads, rng)
-        dh += d
+                fresh = belief.add_instances(plate, cell, k_all)
+                positions.extend([(-1, -1)] * k_all)
+            ghost = np.zeros(k_all, dtype=bool)
+            if kc:  # which of the detections are clutter: kc of them, at random
+                ghost[rng.choice(k_all, size=int(kc), replace=False)] = True
+            for i, g in zip(fresh, ghost):
+                if spec.false_detection > 0.0:
+                    belief.may_be_clutter(plate, cell, i, spec.detection, spec.false_detection)
+                members.append((cell, i))
+                is_clutter.append(bool(g))
+            if perfect:
+                dh += belief.survey(plate, cell, len(subs))
+            else:
+                dh += belief.survey(plate, cell, len(subs), detection=spec.detection,
+                                    false_detection=spec.false_detection)
+        if spec.false_detection > 0.0:
+            # one instance at a time through update_view (the mixture of a possible clutter
+            # detection is kept there); clutter readings are uniform over their states
+            values = np.zeros((len(members), len(reads)), dtype=np.int64)
+            for j, (cell, i) in enumerate(members):
+                if is_clutter[j]:
+                    row = {r: int(rng.integers(model.variables[r].card)) for r in reads}
+                else:
+                    row = belief.sample_readings(cell, reads, rng, instance=i)
+                values[j] = [row[r] for r in reads]
+                dh += belief.update_view(cell, row, instance=i)
+        else:
+            values, d = belief.sample_and_update(plate, members, reads, rng)
+            dh += d
         for (cell, _), pos, row in zip(members, positions, values):
             obs.instances.append(InstanceReading(plate, pos, cell, {r: int(v) for r, v in zip(reads, row)}))
     if update_map:

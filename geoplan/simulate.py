@@ -182,7 +182,7 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
         obs = None
         if action.sensor is not None:
             obs = read(world, mission.sensors[action.sensor], pose, rmap, rngs["sensors"])
-            assimilate(belief, rmap, obs)
+            assimilate(belief, rmap, obs, mission.sensors[action.sensor])
             belief.converge()  # the mission holds the converged belief (docs/model.md section 8.2)
         observations.append(obs)
         budget -= cost

@@ -52,8 +52,11 @@ def supported(mission: Mission, belief) -> bool:
     """Whether :func:`rollout` plays this mission exactly like the Python rollout: it draws
     instance counts but leaves out the density evidence, which only a density that depends
     on the target carries, and it charges the sensors' costs only, so motions that cost
-    budget go to the Python rollout."""
+    budget go to the Python rollout, and so do sensors that miss instances or see clutter."""
     if getattr(belief, "engine", "") != "tree" or any(mo.cost != 0.0 for mo in mission.motions):
+        return False
+    # imperfect detection (misses, clutter: docs/model.md section 10.3) is drawn by the Python rollout
+    if any(s.detection != 1.0 or s.false_detection != 0.0 for s in mission.sensors.values() if s.kind == "footprint"):
         return False
     return all(np.all(d == d[0]) for d in belief.plan.density_target.values())
 

@@ -25,7 +25,7 @@ from ..errors import InferenceError, KnowledgeError
 from ..language import CELL, KnowledgeModel
 from ..names import node_name
 from . import kernels as _kernels
-from .grid import GridViews
+from .grid import GridViews, check_rates, real_weight, survey_log_likelihood
 from .plan import OnlinePlan, compile_plan
 
 __all__ = ["Belief", "BPResult", "Reading"]
@@ -99,6 +99,10 @@ class Belief(GridViews):
         self._cell_units: dict[tuple[int, Cell], int] = {}
         self._surveys: dict[tuple[str, Cell], tuple[int, int]] = {}
         self._survey_factor: dict[Cell, np.ndarray] = {}
+        #: surveys at detection rates other than (1, 0): per (plate, cell), ((d, f, n, k), ...)
+        self._rated: dict[tuple[str, Cell], tuple[tuple[float, float, int, int], ...]] = {}
+        #: detections that may be clutter, by root copy: (P(real), readings so far, factor on the root)
+        self._clutter: dict[int, tuple[float, tuple[tuple[str, tuple[float, ...]], ...], tuple[float, ...]]] = {}
         self._journal: _Journal | None = None
         self._scratch()
 
@@ -138,6 +142,8 @@ class Belief(GridViews):
         new._cell_units = dict(self._cell_units)
         new._surveys = dict(self._surveys)
         new._survey_factor = {key: v.copy() for key, v in self._survey_factor.items()}
+        new._rated = dict(self._rated)
+        new._clutter = dict(self._clutter)
         new._journal = None
         if getattr(self, "_conv_marg", None) is not None:
             new._conv_marg = self._conv_marg.copy()
@@ -157,6 +163,11 @@ class Belief(GridViews):
             "survey_factor": [[list(cell), v.tolist()] for cell, v in self._survey_factor.items()],
             "grid": [self.rows, self.cols],
         }
+        if self._rated:
+            registry["rated"] = [[plate, list(cell), [list(e) for e in v]] for (plate, cell), v in self._rated.items()]
+        if self._clutter:
+            registry["clutter"] = [[c, w, [[r, list(lik)] for r, lik in reads], list(g)]
+                                   for c, (w, reads, g) in self._clutter.items()]
         return {"ev": self.ev, "zc": self.zc, "marg": self.marg, "ent": self.ent, "copy_type": self.copy_type[:n],
                 "copy_cell": self.copy_cell[:n], "lam": self.lam[:n], "msg": self.msg[:n], "gst": self.gst[:n],
                 "registry": np.array(json.dumps(registry)),
@@ -188,6 +199,10 @@ class Belief(GridViews):
         b._cell_units = {(int(t), tuple(cell)): int(c) for t, cell, c in reg["cell_units"]}
         b._surveys = {(plate, tuple(cell)): (int(v[0]), int(v[1])) for plate, cell, v in reg["surveys"]}
         b._survey_factor = {tuple(cell): np.array(v) for cell, v in reg["survey_factor"]}
+        b._rated = {(plate, tuple(cell)): tuple((float(e[0]), float(e[1]), int(e[2]), int(e[3])) for e in v)
+                    for plate, cell, v in reg.get("rated", [])}
+        b._clutter = {int(c): (float(w), tuple((str(r), tuple(float(x) for x in lik)) for r, lik in reads),
+                               tuple(float(x) for x in g)) for c, w, reads, g in reg.get("clutter", [])}
         return b
 
     @contextmanager
@@ -397,6 +412,8 @@ class Belief(GridViews):
                 raise InferenceError(f"'{variable}' cannot be observed")
         for c, (chans, liks, nodes, nliks) in by_copy.items():
             dh += self._run_update(c, chans, liks, nodes, nliks, readings, instance, cell)
+            if c in self._clutter:
+                dh += self._clutter_refresh(c, cell, instance, readings)
         return dh
 
     def update_many(self, variable: str, cells: Sequence[Cell] | np.ndarray, values: Sequence[Reading] | np.ndarray,
@@ -559,22 +576,33 @@ class Belief(GridViews):
             self._impossible(readings, None, cell)
         return float(dh)
 
-    def survey(self, plate: str, cell: Cell, subcells: int, found: int | None = None) -> float:
+    def survey(self, plate: str, cell: Cell, subcells: int, found: int | None = None,
+               detection: float = 1.0, false_detection: float = 0.0) -> float:
         """Record that ``subcells`` more sub-cells of ``cell`` were searched for instances of ``plate``
-        and ``found`` instances were found in them (default: the instances added to the cell since
-        its previous survey, which must be added first).
+        and ``found`` detections were made in them (default: the instances added to the cell since
+        its previous survey, which must be added first), by a sensor of detection rate
+        ``detection`` and false-detection rate ``false_detection`` (docs/model.md section 10.3).
 
         With a density given the target the counts are evidence:
-        P(k found in n searched | L = l) ∝ p_l^k (1 - p_l)^(n - k).  Returns the entropy change.
+        P(k found in n searched | L = l) ∝ q_l^k (1 - q_l)^(n - k), q_l = p_l d + (1 - p_l) f
+        (q_l = p_l for a perfect sensor).  Returns the entropy change.
         """
+        d, f = check_rates(detection, false_detection)
         cell, n, k, found = self._survey_counts(plate, cell, subcells, found)
         surveys = dict(self._surveys)
         surveys[(plate, cell)] = (n + int(subcells), k + int(found))
+        rated = self._rated
+        if (d, f) != (1.0, 0.0):
+            rated = dict(rated)
+            entries = {(e[0], e[1]): (e[2], e[3]) for e in rated.get((plate, cell), ())}
+            n0, k0 = entries.get((d, f), (0, 0))
+            entries[(d, f)] = (n0 + int(subcells), k0 + int(found))
+            rated[(plate, cell)] = tuple((a, b, m, j) for (a, b), (m, j) in entries.items())
         dens = self.plan.density_target.get(plate)
         dh = 0.0
         new = None
         if dens is not None and not np.all(dens == dens[0]):  # else the counts carry no information
-            new = self._survey_likelihood(surveys, cell)
+            new = self._survey_likelihood(surveys, cell, rated)
             old = self._survey_factor.get(cell, np.ones(len(self.plan.prior)))
             ok = new is not None
             if ok:
@@ -590,23 +618,115 @@ class Belief(GridViews):
             self._journal.surveys.append(((plate, cell), self._surveys.get((plate, cell)),
                                           self._survey_factor.get(cell)))
         self._surveys = surveys
+        self._rated = rated
         if new is not None:
             self._survey_factor[cell] = new
         return float(dh)
 
-    def _survey_likelihood(self, surveys: Mapping[tuple[str, Cell], tuple[int, int]], cell: Cell) -> np.ndarray | None:
-        """prod over plates of p_l^k (1 - p_l)^(n - k), scaled to a maximum of 1 (None: zero everywhere)."""
+    def _survey_likelihood(self, surveys: Mapping[tuple[str, Cell], tuple[int, int]], cell: Cell,
+                           rated: Mapping[tuple[str, Cell], tuple[tuple[float, float, int, int], ...]] | None = None
+                           ) -> np.ndarray | None:
+        """prod over plates and detection rates of q_l^k (1 - q_l)^(n - k), scaled to a maximum
+        of 1 (None: zero everywhere)."""
+        rated = self._rated if rated is None else rated
         log = np.zeros(len(self.plan.prior))
         for (plate, c), (n, found) in surveys.items():
             if c != cell or plate not in self.plan.density_target:
                 continue
             pr = self.plan.density_target[plate]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                term = np.where(found > 0, found * np.log(pr), 0.0) + np.where(n - found > 0, (n - found) * np.log1p(-pr), 0.0)
-            log = log + term
+            for d, f, m, j in rated.get((plate, c), ()):
+                log = log + survey_log_likelihood(pr, m, j, d, f)
+                n, found = n - m, found - j
+            log = log + survey_log_likelihood(pr, n, found)
         if not np.any(np.isfinite(log)):
             return None
         return np.exp(log - log[np.isfinite(log)].max())
+
+    # -- detections that may be clutter (docs/model.md section 10.3) ---------------------------
+    def may_be_clutter(self, plate: str, cell: Cell, instance: int, detection: float, false_detection: float) -> None:
+        """Declare instance ``instance`` of ``plate`` in ``cell`` a detection by a sensor of these
+        rates, so possibly clutter: its readings are then evidence through the mixture
+        P(real) P(readings | instance) + P(clutter) P(readings | clutter), with clutter readings
+        uniform over their states and P(real) = p d / (p d + (1 - p) f).  Call it before its
+        readings are folded in.  Nothing to do when ``false_detection`` is 0."""
+        d, f = check_rates(detection, false_detection)
+        cell = self._cell(cell)
+        if f == 0.0:
+            return
+        types = self.plan.types_on(plate)
+        pr = self.plan.density_target.get(plate)
+        if pr is None:
+            raise InferenceError(f"a detection of '{plate}' may be clutter only where the plate has a density "
+                                 "(the odds of a real instance against clutter need it); give the plate a density")
+        if len(types) != 1 or not np.all(pr == pr[0]):
+            raise InferenceError(f"the tree engine models clutter only for a plate of one unit with a constant "
+                                 f"density; run '{plate}' on the general engine (engine='cluster')")
+        c = self._unit_copy(types[0], cell, instance, plate)
+        root = self._root_of(plate)
+        w = float(real_weight(pr[0], d, f))
+        card = self.model.variables[root].card
+        self._clutter[c] = (w, (), (1.0,) * card)
+
+    def _root_of(self, plate: str) -> str:
+        """The one variable of ``plate`` whose parents lie outside it (the unit's root)."""
+        roots = [v.name for v in self.model.variables.values() if v.plate == plate
+                 and v.name in self.plan.node_names and all(self.model.variables[q].plate != plate for q in v.parents)]
+        if len(roots) != 1:
+            raise InferenceError(f"clutter needs one root variable of '{plate}', found {', '.join(roots) or 'none'}")
+        return roots[0]
+
+    def _lam_below(self, plate: str, root: str, reads: tuple[tuple[str, tuple[float, ...]], ...]) -> tuple[np.ndarray, float]:
+        """P(readings | root state), on its absolute scale, by an upward pass over the unit's tree,
+        and the readings' probability as clutter (uniform over each reading's states)."""
+        mv = self.model.variables
+        by_parent: dict[str, list[str]] = {}
+        for v in mv.values():
+            if v.plate == plate and v.name != root and v.name in self.plan.node_names:
+                by_parent.setdefault(v.parents[0], []).append(v.name)
+        read_on: dict[str, list[np.ndarray]] = {}
+        log_c = 0.0
+        for r, lik in reads:
+            arr = np.asarray(lik, dtype=float)[: mv[r].card]
+            read_on.setdefault(mv[r].parents[0], []).append(np.asarray(mv[r].table, dtype=float).T @ arr)
+            log_c += math.log(float(arr.mean()))
+
+        def up(name: str) -> np.ndarray:
+            out = np.ones(mv[name].card)
+            for L in read_on.get(name, []):
+                out = out * L
+            for child in by_parent.get(name, []):
+                out = out * (np.asarray(mv[child].table, dtype=float).T @ up(child))
+            return out
+
+        return up(root), log_c
+
+    def _clutter_refresh(self, c: int, cell: Cell, instance: int | None, readings: Mapping[str, Reading]) -> float:
+        """Fold the new readings of a possibly-clutter detection into its mixture: the root gets
+        the factor g = w + (1 - w) C / lam (lam: P(readings | root), C: as clutter), so that
+        lam g = w lam + (1 - w) C, the mixture (the new g divided by the previous one)."""
+        w, reads, g_old = self._clutter[c]
+        plate = self.plan.type_plate[int(self.copy_type[c])]
+        root = self._root_of(plate)
+        new_reads = reads + tuple((r, tuple(self._lik(r, v).tolist())) for r, v in readings.items()
+                                  if r != root and self.model.variables[r].plate == plate)
+        lam, log_c = self._lam_below(plate, root, new_reads)
+        if not np.all(lam > 0):
+            raise InferenceError(f"the tree engine cannot weigh clutter against readings that rule a state of "
+                                 f"{root} out; run this mission on the general engine (engine='cluster')")
+        top = float(lam.max())
+        g = w + (1.0 - w) * math.exp(log_c - math.log(top)) / (lam / top)
+        ratio = g / np.asarray(g_old)
+        t, node = self.plan.node_of(root)
+        local = node - int(self.plan.type_first[t])
+        lik = np.zeros(self.plan.kmax)
+        lik[: len(ratio)] = ratio / ratio.max()
+        self._touch_window(c)
+        status, dh = K.update_one(c, np.zeros(0, dtype=np.int64), np.zeros((0, self.plan.kmax)),
+                                  np.array([local], dtype=np.int64), lik[None, :], *self._kernel_args())
+        if status != K.OK:  # pragma: no cover - g > 0 everywhere
+            self._impossible(readings, instance, cell, c)
+        self._clutter[c] = (w, new_reads, tuple(float(x) for x in g))
+        return float(dh)
 
     # -- loopy belief propagation ----------------------------------------------------------
     def refine(self, damping: float = 0.0, tol: float = 1e-6, max_iter: int = 200) -> BPResult:
@@ -835,6 +955,19 @@ class Belief(GridViews):
         l = (u[:, None] >= np.cumsum(b, axis=1)[:, :-1]).sum(axis=1)
         return rng.binomial(n, pr[l])
 
+    def _draw_density(self, plate: str, cells: Sequence[Cell], rng: np.random.Generator) -> np.ndarray:
+        """The density of ``plate`` in each cell, its condition (the target) drawn from the belief."""
+        pr = self.plan.density_target.get(plate)
+        if pr is None:
+            raise InferenceError(f"plate '{plate}' has no density model, so unseen instances cannot be sampled")
+        if np.all(pr == pr[0]):
+            return np.full(len(cells), float(pr[0]))
+        flat = np.array([self._flat(c) for c in cells], dtype=np.int64)
+        b = self.marg[flat]
+        u = rng.random(len(flat))
+        l = (u[:, None] >= np.cumsum(b, axis=1)[:, :-1]).sum(axis=1)
+        return np.asarray(pr[l], dtype=float)
+
     def sample_instance_count(self, plate: str, cell: Cell, subcells: int, rng: np.random.Generator) -> int:
         """Draw how many instances of ``plate`` ``subcells`` unsearched sub-cells of ``cell`` hold.
 
@@ -860,6 +993,7 @@ class _Journal:
         self.instances: list[tuple[str, Cell]] = []
         self.cell_units: list[tuple[int, Cell]] = []
         self.surveys: list[tuple[tuple[str, Cell], tuple[int, int] | None, np.ndarray | None]] = []
+        self.side = (b._rated, dict(b._clutter))
 
     def undo(self, b: Belief) -> None:
         for c, (lam, msg, gst) in self.copies.items():
@@ -881,4 +1015,5 @@ class _Journal:
                 b._survey_factor.pop(key[1], None)
             else:
                 b._survey_factor[key[1]] = factor
+        b._rated, b._clutter = self.side[0], dict(self.side[1])
         b.n_copies = self.n_copies

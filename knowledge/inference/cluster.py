@@ -30,7 +30,7 @@ from ..names import node_name
 from . import cluster_kernels as _ck
 from .belief import BPResult, Reading
 from .cluster_plan import ClusterPlan, compile_cluster_plan
-from .grid import GridViews
+from .grid import GridViews, check_rates, real_weight, survey_log_likelihood
 
 __all__ = ["ClusterBelief", "cluster_plan_for"]
 
@@ -128,6 +128,11 @@ class ClusterBelief(GridViews):
         self._inst_f: dict[str, list[int]] = {pl: [] for pl in p.plates}
         self._instances: dict[tuple[str, Cell], list[int]] = {}
         self._surveys: dict[tuple[str, Cell], tuple[int, int]] = {}
+        #: surveys at detection rates other than (1, 0): per (plate, cell), ((d, f, n, k), ...)
+        self._rated: dict[tuple[str, Cell], tuple[tuple[float, float, int, int], ...]] = {}
+        #: detections that may be clutter, by (plate, instance id): (P(real) per cell state, log of
+        #: the readings' probability as clutter, log of the scale taken out of the instance's lam)
+        self._clutter: dict[tuple[str, int], tuple[np.ndarray, float, float]] = {}
         self._snap: _Snapshot | None = None
         self._deferred = 0
         self._in_trial = False
@@ -287,7 +292,7 @@ class ClusterBelief(GridViews):
                   "head": self.head.copy(), "mh": self.mh[:n_f].copy(), "mw": self.mw[:n_f].copy(),
                   "G": self.G[:n_f].copy()}
         reg = ({k: list(v) for k, v in self._instances.items()}, dict(self._surveys),
-               {k: list(v) for k, v in self._inst_f.items()})
+               {k: list(v) for k, v in self._inst_f.items()}, self._rated, dict(self._clutter))
         return _Snapshot(n_f, self.n_e, arrays, {k: v.copy() for k, v in self._lam.items()}, reg)
 
     def _restore(self, s: _Snapshot) -> None:
@@ -297,9 +302,10 @@ class ClusterBelief(GridViews):
         self.mh[:n_f], self.mw[:n_f], self.G[:n_f] = a["mh"], a["mw"], a["G"]
         self.n_f, self.n_e = n_f, s.n_e
         self._lam = {k: v.copy() for k, v in s.lam.items()}
-        inst, surv, inst_f = s.registry
+        inst, surv, inst_f, rated, clutter = s.registry
         self._instances = {k: list(v) for k, v in inst.items()}
         self._surveys = dict(surv)
+        self._rated, self._clutter = rated, dict(clutter)
         self._inst_f = {k: list(v) for k, v in inst_f.items()}
         self._pending.clear()
 
@@ -371,6 +377,8 @@ class ClusterBelief(GridViews):
         new._inst_f = {k: list(v) for k, v in self._inst_f.items()}
         new._instances = {k: list(v) for k, v in self._instances.items()}
         new._surveys = dict(self._surveys)
+        new._rated = dict(self._rated)
+        new._clutter = dict(self._clutter)
         new._pending = []
         new._snap, new._deferred, new._in_trial = None, 0, False
         new._scratch()
@@ -504,16 +512,27 @@ class ClusterBelief(GridViews):
             L = pp.chan[variable][1] @ lik
         else:
             L = lik[pp.idec[pp.ivars.index(variable)]]
-        if self._flat_vec(L):
+        clutter = self._clutter.get((plate, i))
+        if self._flat_vec(L) and clutter is None:
             return
         lam = self._lam[plate][i]
-        lam += self._log(L / L.max())
+        top = float(L.max())
+        lam += self._log(L / top)
         if not np.any(np.isfinite(lam)):
             raise _Impossible()
-        lam -= lam[np.isfinite(lam)].max()
+        shift = float(lam[np.isfinite(lam)].max())
+        lam -= shift
         f = self._inst_f[plate][i]
         out = np.zeros((p.kc, pp.kp))
         K.instance_table(pp.psi, lam, out)
+        if clutter is not None:
+            # the mixture w P(readings | instance) + (1 - w) P(readings | clutter), per cell state
+            w, log_c, off = clutter
+            off += math.log(top) + shift
+            log_c += math.log(float(lik.mean()))
+            self._clutter[(plate, i)] = (w, log_c, off)
+            m = max(off, log_c)
+            out = w[:, None] * out * math.exp(off - m) + (1.0 - w[:, None]) * math.exp(log_c - m)
         self.G[f, :, : pp.kp] = out / out.max()
         self._pending.append(f)
 
@@ -560,19 +579,29 @@ class ClusterBelief(GridViews):
                 self._fold(variable, cell, int(v) if vals.ndim == 1 else v, idx)
         return self.entropy() - h0
 
-    def survey(self, plate: str, cell: Cell, subcells: int, found: int | None = None) -> float:
+    def survey(self, plate: str, cell: Cell, subcells: int, found: int | None = None,
+               detection: float = 1.0, false_detection: float = 0.0) -> float:
         """Record that ``subcells`` more sub-cells of ``cell`` were searched and ``found``
-        instances found in them (default: those added since the last survey).  With a density
-        given a cell variable the counts are evidence: rho(d)^k (1 - rho(d))^(n - k)."""
+        detections made in them (default: the instances added since the last survey), by a
+        sensor of detection rate ``detection`` and false-detection rate ``false_detection``.
+        With a density given a cell variable the counts are evidence: q^k (1 - q)^(n - k),
+        q = rho d + (1 - rho) f (docs/model.md sections 6 and 10.3)."""
+        d, f = check_rates(detection, false_detection)
         cell, n, k, found = self._survey_counts(plate, cell, subcells, found)
+        rated_before = self._rated
+        if (d, f) != (1.0, 0.0):
+            rated = dict(self._rated)
+            entries = {(e[0], e[1]): (e[2], e[3]) for e in rated.get((plate, cell), ())}
+            n0, k0 = entries.get((d, f), (0, 0))
+            entries[(d, f)] = (n0 + int(subcells), k0 + int(found))
+            rated[(plate, cell)] = tuple((a, b, m, j) for (a, b), (m, j) in entries.items())
+            self._rated = rated
         self._surveys[(plate, cell)] = (n + int(subcells), k + int(found))
         pp = self.plan.plates[plate]
         if pp.density is None or pp.density_given < 0 or self._flat_vec(pp.density):
             return 0.0
         rho = pp.density[self.plan.cdec[pp.density_given]]
-        with np.errstate(divide="ignore"):
-            term = (found * np.log(rho) if found else 0.0) + \
-                   ((subcells - found) * np.log1p(-rho) if subcells - found else 0.0)
+        term = survey_log_likelihood(rho, int(subcells), int(found), d, f)
         term = np.asarray(term, dtype=float) + np.zeros(self.plan.kc)
         if self._flat_vec(term):
             return 0.0
@@ -584,6 +613,7 @@ class ClusterBelief(GridViews):
                 self._touch_cell(c)
         except (_Impossible, ImpossibleEvidence):
             self._surveys[(plate, cell)] = (n, k)
+            self._rated = rated_before
             raise InferenceError(f"the evidence has probability zero: finding {k + found} instance(s) of '{plate}' "
                                  f"in {n + subcells} searched sub-cells of cell {cell} is impossible given the "
                                  "evidence so far; nothing was changed") from None
@@ -755,6 +785,38 @@ class ClusterBelief(GridViews):
     def sample_instance_count(self, plate: str, cell: Cell, subcells: int, rng: np.random.Generator) -> int:
         return int(self.sample_instance_counts(plate, [cell], [subcells], rng)[0])
 
+    def _draw_density(self, plate: str, cells: Sequence[Cell], rng: np.random.Generator) -> np.ndarray:
+        """The density of ``plate`` in each cell, its condition drawn from the belief."""
+        pp = self.plan.plates.get(plate)
+        if pp is None or pp.density is None:
+            raise InferenceError(f"plate '{plate}' has no density model, so unseen instances cannot be sampled")
+        if pp.density_given < 0 or self._flat_vec(pp.density):
+            return np.full(len(cells), float(pp.density[0]))
+        d = self.plan.cdec[pp.density_given]
+        return np.array([pp.density[d[self._draw(self.bel[self._flat(c)], rng)]] for c in cells], dtype=float)
+
+    # -- detections that may be clutter (docs/model.md section 10.3) ---------------------------
+    def may_be_clutter(self, plate: str, cell: Cell, instance: int, detection: float, false_detection: float) -> None:
+        """Declare instance ``instance`` of ``plate`` in ``cell`` a detection by a sensor of these
+        rates, so possibly clutter: its readings are then evidence through the mixture
+        w P(readings | instance) + (1 - w) P(readings | clutter), clutter readings uniform over
+        their states, w = rho d / (rho d + (1 - rho) f) for the density rho of each cell state.
+        Call it before its readings are folded in.  Nothing to do when ``false_detection`` is 0."""
+        d, f = check_rates(detection, false_detection)
+        cell = self._cell(cell)
+        if f == 0.0:
+            return
+        pp = self.plan.plates[plate]
+        if pp.density is None:
+            raise InferenceError(f"a detection of '{plate}' may be clutter only where the plate has a density "
+                                 "(the odds of a real instance against clutter need it); give the plate a density")
+        i = self._instance_id(plate, cell, instance, plate)
+        if pp.density_given < 0:
+            rho = np.full(self.plan.kc, float(pp.density[0]))
+        else:
+            rho = np.asarray(pp.density[self.plan.cdec[pp.density_given]], dtype=float)
+        self._clutter[(plate, i)] = (np.asarray(real_weight(rho, d, f), dtype=float), 0.0, 0.0)
+
     # -- saving ------------------------------------------------------------------------------
     def to_arrays(self) -> dict[str, np.ndarray]:
         """The whole state as named arrays (for ``numpy.savez``); see :meth:`from_arrays`."""
@@ -763,6 +825,10 @@ class ClusterBelief(GridViews):
                "instances": [[pl, list(c), v] for (pl, c), v in self._instances.items()],
                "surveys": [[pl, list(c), list(v)] for (pl, c), v in self._surveys.items()],
                "inst_f": self._inst_f, "n_f": n_f, "n_e": n_e}
+        if self._rated:
+            reg["rated"] = [[pl, list(c), [list(e) for e in v]] for (pl, c), v in self._rated.items()]
+        if self._clutter:
+            reg["clutter"] = [[pl, i, w.tolist(), lc, off] for (pl, i), (w, lc, off) in self._clutter.items()]
         out = {"logloc": self.logloc, "bel": self.bel, "ent": self.ent, "fh": self.fh[:n_f], "fk": self.fk[:n_f],
                "fp": self.fp[:n_f], "fkp": self.fkp[:n_f], "G": self.G[:n_f], "mh": self.mh[:n_f],
                "mw": self.mw[:n_f], "head": self.head, "enext": self.enext[:n_e], "ef": self.ef[:n_e],
@@ -799,6 +865,10 @@ class ClusterBelief(GridViews):
             b._lam[pl][: len(lam)] = lam
         b._instances = {(pl, tuple(c)): list(v) for pl, c, v in reg["instances"]}
         b._surveys = {(pl, tuple(c)): (int(v[0]), int(v[1])) for pl, c, v in reg["surveys"]}
+        b._rated = {(pl, tuple(c)): tuple((float(e[0]), float(e[1]), int(e[2]), int(e[3])) for e in v)
+                    for pl, c, v in reg.get("rated", [])}
+        b._clutter = {(pl, int(i)): (np.array(w, dtype=float), float(lc), float(off))
+                      for pl, i, w, lc, off in reg.get("clutter", [])}
         return b
 
 

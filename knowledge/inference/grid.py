@@ -62,6 +62,19 @@ class GridViews:
     def marginals_flat(self, target: str | None = None) -> Any:  # pragma: no cover - each engine has its own
         raise NotImplementedError
 
+    def sample_detections(self, plate: str, cells: Any, subcells: Any, rng: Any, detection: float = 1.0,
+                          false_detection: float = 0.0) -> tuple[Any, Any]:
+        """How many of the ``subcells`` new searched sub-cells of each of ``cells`` show a real
+        instance and how many show clutter, for a sensor of these rates (docs/model.md section
+        10.3): the density's condition drawn from the belief per cell, then each sub-cell shows
+        a real instance with probability rho d, clutter with (1 - rho) f."""
+        d, f = check_rates(detection, false_detection)
+        rho = self._draw_density(plate, cells, rng)
+        return sample_detections(rho, subcells, d, f, rng)
+
+    def _draw_density(self, plate: str, cells: Any, rng: Any) -> Any:  # pragma: no cover - each engine has its own
+        raise NotImplementedError
+
     def _cell(self, cell: Cell) -> Cell:
         r, c = int(cell[0]), int(cell[1])
         if not (0 <= r < self.rows and 0 <= c < self.cols):
@@ -85,3 +98,55 @@ class GridViews:
             raise InferenceError(f"{found} instances of '{plate}' cannot be found in {subcells} searched "
                                  f"sub-cells of cell {cell}")
         return cell, n, k, int(found)
+
+
+# -- imperfect detection (docs/model.md section 10.3) ------------------------------------------
+def check_rates(detection: float, false_detection: float) -> tuple[float, float]:
+    """The detection rate d and false-detection rate f of a survey, checked: 0 < d <= 1,
+    0 <= f < d (a detection must be likelier on an instance than on empty ground)."""
+    d, f = float(detection), float(false_detection)
+    if not (0.0 < d <= 1.0) or not (0.0 <= f < 1.0) or not f < d:
+        raise InferenceError(f"detection {d:g} and false detection {f:g} are not a detection model: they need "
+                             "0 < detection <= 1 and 0 <= false detection < detection")
+    return d, f
+
+
+def detection_probability(rho: Any, detection: float, false_detection: float) -> Any:
+    """P(a searched sub-cell shows a detection) = rho d + (1 - rho) f; rho itself when d = 1, f = 0."""
+    if detection == 1.0 and false_detection == 0.0:
+        return rho
+    return rho * detection + (1.0 - rho) * false_detection
+
+
+def survey_log_likelihood(rho: Any, n: int, k: int, detection: float = 1.0, false_detection: float = 0.0) -> Any:
+    """log P(k detections in n searched sub-cells | the density rho of each state), per state:
+    k log q + (n - k) log(1 - q) with q = rho d + (1 - rho) f (-inf where impossible)."""
+    import numpy as np
+
+    q = detection_probability(np.asarray(rho, dtype=float), detection, false_detection)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(k > 0, k * np.log(q), 0.0) + np.where(n - k > 0, (n - k) * np.log1p(-q), 0.0)
+
+
+def real_weight(rho: Any, detection: float, false_detection: float) -> Any:
+    """P(a detection is a real instance | rho) = rho d / (rho d + (1 - rho) f)."""
+    import numpy as np
+
+    rho = np.asarray(rho, dtype=float)
+    q = rho * detection + (1.0 - rho) * false_detection
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(q > 0, rho * detection / np.where(q > 0, q, 1.0), 1.0)
+
+
+def sample_detections(rho: Any, subcells: Any, detection: float, false_detection: float, rng: Any) -> tuple[Any, Any]:
+    """Per cell, how many of ``subcells`` new searched sub-cells show a real instance (rho d each)
+    and how many show clutter ((1 - rho) f each): one multinomial draw per cell, as two binomials."""
+    import numpy as np
+
+    rho = np.asarray(rho, dtype=float)
+    n = np.asarray(subcells, dtype=np.int64)
+    real = rng.binomial(n, rho * detection)
+    rest = 1.0 - rho * detection
+    pc = np.where(rest > 0, (1.0 - rho) * false_detection / np.where(rest > 0, rest, 1.0), 0.0)
+    clutter = rng.binomial(n - real, np.clip(pc, 0.0, 1.0)) if false_detection > 0 else np.zeros_like(real)
+    return real, clutter

@@ -1,0 +1,20 @@
+# a detection rate given as text
+# expect: 17 | detection must be a number
+geoplan-mission: 1
+name: broken
+knowledge: ../../domains/mars/knowledge.yaml
+grid: {rows: 10, cols: 10, subgrid: 4}
+rover:
+  start: {x: 1, y: 2, heading: 0}
+  motions:
+    forward: {turn: 0, advance: 1}
+    left90: {turn: 2}
+sensors:
+  camera:
+    reads: camera
+    kind: footprint
+    cost: 1
+    detection: high  # <- here
+    footprint: {along: 6, across: 4, offset: 2}
+  uv: {reads: uv, kind: local, cost: 8}
+budget: 20

@@ -1,0 +1,247 @@
+"""Imperfect detection in the belief (docs/model.md section 10.3), checked against brute-force
+enumeration on tiny worlds: a 1 x 1 and a 1 x 2 grid of 4 sub-cells per cell, each sub-cell
+empty or holding an instance (whose class and feature are hidden), each instance seen with
+probability d and each empty sub-cell showing clutter with probability f.  The posterior over
+the targets given which sub-cells showed a detection, and what the detections read, is
+enumerated over every hidden configuration of every sub-cell, and compared with both
+engines' beliefs (exact here: no kernels, docs/model.md section 8.6)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import knowledge
+from knowledge.errors import InferenceError
+from knowledge.inference import Belief, ClusterBelief
+
+KNOWLEDGE = """\
+geoplan: 1
+domain: {{name: tiny, version: "1.0"}}
+plates:
+  cell: {{description: a cell}}
+  rock:
+    description: a rock
+    inside: cell
+    density: {density}
+variables:
+  L: {{role: target, states: [a, b], prior: [0.6, 0.4]}}
+  R:
+    plate: rock
+    states: [x, y, z]
+    parents: [L]
+    cpt: {{a: {{x: 0.7, y: 0.2, z: 0.1}}, b: {{x: 0.1, y: 0.3, z: 0.6}}}}
+  F:
+    plate: rock
+    states: [s, t]
+    parents: [R]
+    cpt: {{x: {{s: 0.9, t: 0.1}}, y: {{s: 0.5, t: 0.5}}, z: {{s: 0.2, t: 0.8}}}}
+sensors:
+  camera:
+    readings:
+      Z_R:
+        measures: R
+        cpt: {{x: {{x: 0.8, y: 0.1, z: 0.1}}, y: {{x: 0.1, y: 0.8, z: 0.1}}, z: {{x: 0.2, y: 0.2, z: 0.6}}}}
+      Z_F:
+        measures: F
+        cpt: {{s: {{s: 0.85, t: 0.15}}, t: {{s: 0.3, t: 0.7}}}}
+"""
+
+CONSTANT = "{probability: 0.3}"
+GIVEN = "{given: L, probability: {a: 0.15, b: 0.5}}"
+
+PRIOR = np.array([0.6, 0.4])
+P_R = np.array([[0.7, 0.2, 0.1], [0.1, 0.3, 0.6]])          # P(R | L)
+P_F = np.array([[0.9, 0.1], [0.5, 0.5], [0.2, 0.8]])        # P(F | R)
+Z_R = np.array([[0.8, 0.1, 0.1], [0.1, 0.8, 0.1], [0.2, 0.2, 0.6]])  # P(Z_R | R)
+Z_F = np.array([[0.85, 0.15], [0.3, 0.7]])                  # P(Z_F | F)
+
+
+def model(density: str, tmp_path: Path) -> knowledge.KnowledgeModel:
+    path = tmp_path / f"tiny_{abs(hash(density))}.yaml"
+    path.write_text(KNOWLEDGE.format(density=density), encoding="utf-8")
+    return knowledge.load(path)
+
+
+def rho_of(density: str) -> np.ndarray:
+    return np.array([0.3, 0.3]) if density == CONSTANT else np.array([0.15, 0.5])
+
+
+def brute_force(density: str, cells: int, sub: int, seen: dict[tuple[int, int], tuple[int | None, int | None]],
+                d: float, f: float) -> np.ndarray:
+    """P(L of each cell | the survey outcome), by enumerating the hidden state of every sub-cell.
+
+    ``seen``: (cell, sub-cell) -> (Z_R, Z_F) of the detection there (None: not read); every other
+    sub-cell showed no detection.  A sub-cell is hidden-empty or holds a rock of class r and
+    feature s; a detection comes from the rock (probability d) or, on empty ground, from clutter
+    (probability f), whose readings are uniform over their states."""
+    rho = rho_of(density)
+    post = np.zeros((2,) * cells)
+    for ls in itertools.product(range(2), repeat=cells):
+        total = math.prod(PRIOR[l] for l in ls)
+        for c, l in enumerate(ls):
+            # every joint hidden state of the cell's sub-cells: each None (empty) or (r, s)
+            cell_sum = 0.0
+            for hidden in itertools.product([None] + list(itertools.product(range(3), range(2))), repeat=sub):
+                p = 1.0
+                for j, h in enumerate(hidden):
+                    obs = seen.get((c, j))
+                    if h is None:
+                        p *= 1 - rho[l]
+                        if obs is None:
+                            p *= 1 - f
+                        else:
+                            zr, zf = obs
+                            p *= f * (1 / 3 if zr is not None else 1.0) * (1 / 2 if zf is not None else 1.0)
+                    else:
+                        r, s = h
+                        p *= rho[l] * P_R[l, r] * P_F[r, s]
+                        if obs is None:
+                            p *= 1 - d
+                        else:
+                            zr, zf = obs
+                            p *= d * (Z_R[r, zr] if zr is not None else 1.0) * (Z_F[s, zf] if zf is not None else 1.0)
+                    if p == 0.0:
+                        break
+                cell_sum += p
+            total *= cell_sum
+        post[ls] = total
+    post /= post.sum()
+    return np.array([[post.sum(axis=tuple(k for k in range(cells) if k != c))[l] for l in range(2)]
+                     for c in range(cells)])
+
+
+def belief_posterior(engine: type, km: knowledge.KnowledgeModel, cells: int, sub: int,
+                     seen: dict[tuple[int, int], tuple[int | None, int | None]], d: float, f: float,
+                     split: bool = False) -> np.ndarray:
+    b = engine(km, 1, cells)
+    for c in range(cells):
+        ids = []
+        for j in range(sub):
+            if (c, j) in seen:
+                i = b.add_instance("rock", (0, c))
+                b.may_be_clutter("rock", (0, c), i, d, f)
+                ids.append((i, seen[(c, j)]))
+        b.survey("rock", (0, c), sub, detection=d, false_detection=f)
+        for i, (zr, zf) in ids:
+            reads = {k: v for k, v in (("Z_R", zr), ("Z_F", zf)) if v is not None}
+            if split:  # the readings of one detection folded in one at a time
+                for k, v in reads.items():
+                    b.update_view((0, c), {k: v}, instance=i)
+            else:
+                b.update_view((0, c), reads, instance=i)
+    if isinstance(b, Belief):
+        b.refine(tol=1e-12, max_iter=500)
+    return np.asarray(b.marginals_flat())
+
+
+OUTCOMES = {
+    "one-detection": {(0, 1): (2, 1)},
+    "none-seen": {},
+    "two-detections": {(0, 0): (0, 0), (0, 3): (2, None)},
+    "all-four": {(0, 0): (1, 1), (0, 1): (2, 0), (0, 2): (0, None), (0, 3): (None, 1)},
+}
+
+
+@pytest.mark.parametrize("engine", [Belief, ClusterBelief], ids=["tree", "general"])
+@pytest.mark.parametrize("outcome", sorted(OUTCOMES))
+@pytest.mark.parametrize("rates", [(0.7, 0.0), (0.7, 0.1), (1.0, 0.05), (0.95, 0.0)])
+def test_constant_density_1x1_matches_enumeration(tmp_path: Path, engine: type, outcome: str,
+                                                  rates: tuple[float, float]) -> None:
+    km = model(CONSTANT, tmp_path)
+    d, f = rates
+    seen = OUTCOMES[outcome]
+    want = brute_force(CONSTANT, 1, 4, seen, d, f)
+    for split in (False, True):
+        got = belief_posterior(engine, km, 1, 4, seen, d, f, split)
+        assert np.allclose(got, want, atol=1e-9, rtol=0), (got, want)
+
+
+@pytest.mark.parametrize("engine", [Belief, ClusterBelief], ids=["tree", "general"])
+@pytest.mark.parametrize("outcome", sorted(OUTCOMES))
+@pytest.mark.parametrize("d", [0.6, 0.9, 1.0])
+def test_density_given_the_target_with_misses_matches_enumeration(tmp_path: Path, engine: type, outcome: str,
+                                                                  d: float) -> None:
+    """A density given the target: every searched sub-cell without a detection is evidence,
+    through 1 - rho_l d (no clutter: every detection is a real instance)."""
+    km = model(GIVEN, tmp_path)
+    seen = OUTCOMES[outcome]
+    want = brute_force(GIVEN, 1, 4, seen, d, 0.0)
+    got = belief_posterior(engine, km, 1, 4, seen, d, 0.0)
+    assert np.allclose(got, want, atol=1e-9, rtol=0), (got, want)
+
+
+@pytest.mark.parametrize("outcome", sorted(OUTCOMES))
+@pytest.mark.parametrize("rates", [(0.7, 0.1), (0.9, 0.3)])
+def test_density_given_the_target_with_clutter_matches_enumeration_on_the_general_engine(
+        tmp_path: Path, outcome: str, rates: tuple[float, float]) -> None:
+    """The general engine weighs a detection by rho_l d against (1 - rho_l) f per state of L."""
+    km = model(GIVEN, tmp_path)
+    d, f = rates
+    seen = OUTCOMES[outcome]
+    want = brute_force(GIVEN, 1, 4, seen, d, f)
+    got = belief_posterior(ClusterBelief, km, 1, 4, seen, d, f)
+    assert np.allclose(got, want, atol=1e-9, rtol=0), (got, want)
+
+
+def test_the_tree_engine_refuses_clutter_it_cannot_weigh(tmp_path: Path) -> None:
+    b = Belief(model(GIVEN, tmp_path), 1, 1)
+    i = b.add_instance("rock", (0, 0))
+    with pytest.raises(InferenceError, match="general engine"):
+        b.may_be_clutter("rock", (0, 0), i, 0.9, 0.1)
+
+
+@pytest.mark.parametrize("engine", [Belief, ClusterBelief], ids=["tree", "general"])
+@pytest.mark.parametrize("density", [CONSTANT, GIVEN], ids=["constant", "given"])
+def test_1x2_matches_enumeration(tmp_path: Path, engine: type, density: str) -> None:
+    km = model(density, tmp_path)
+    d, f = (0.8, 0.1) if density == CONSTANT or engine is ClusterBelief else (0.8, 0.0)
+    seen = {(0, 2): (1, 0), (1, 0): (2, 1), (1, 3): (None, 0)}
+    want = brute_force(density, 2, 4, seen, d, f)
+    got = belief_posterior(engine, km, 2, 4, seen, d, f)
+    assert np.allclose(got, want, atol=1e-9, rtol=0), (got, want)
+
+
+def test_misses_make_an_empty_view_weaker_evidence(tmp_path: Path) -> None:
+    """With a density given the target, an empty view moves the belief less when the sensor
+    misses instances (a missed rock explains the empty sub-cell), and not at all when it never
+    could see one... which the loader refuses (detection 0)."""
+    km = model(GIVEN, tmp_path)
+    moved = []
+    for d in (1.0, 0.5, 0.1):
+        b = ClusterBelief(km, 1, 1)
+        b.survey("rock", (0, 0), 4, detection=d)
+        moved.append(abs(float(b.marginals_flat()[0, 0]) - 0.6))
+    assert moved[0] > moved[1] > moved[2] > 0
+    with pytest.raises(InferenceError, match="detection"):
+        ClusterBelief(km, 1, 1).survey("rock", (0, 0), 4, detection=0.0)
+    with pytest.raises(InferenceError, match="detection"):
+        Belief(km, 1, 1).survey("rock", (0, 0), 4, detection=0.5, false_detection=0.6)
+
+
+@pytest.mark.parametrize("engine", [Belief, ClusterBelief], ids=["tree", "general"])
+def test_rated_surveys_survive_trials_copies_and_saving(tmp_path: Path, engine: type) -> None:
+    km = model(CONSTANT if engine is Belief else GIVEN, tmp_path)
+    f = 0.1
+    b = engine(km, 1, 2)
+    i = b.add_instance("rock", (0, 0))
+    b.may_be_clutter("rock", (0, 0), i, 0.8, f)
+    b.survey("rock", (0, 0), 4, detection=0.8, false_detection=f)
+    b.update_view((0, 0), {"Z_R": 2}, instance=i)
+    before = np.array(b.marginals_flat())
+    with b.trial():
+        j = b.add_instance("rock", (0, 1))
+        b.may_be_clutter("rock", (0, 1), j, 0.8, f)
+        b.survey("rock", (0, 1), 4, detection=0.8, false_detection=f)
+        b.update_view((0, 0), {"Z_F": 1}, instance=i)
+    assert np.array_equal(np.array(b.marginals_flat()), before)
+    again = type(b).from_arrays(km, b.to_arrays())
+    for other in (again, b.copy()):
+        other.update_view((0, 0), {"Z_F": 1}, instance=i)
+        b2 = b.copy()
+        b2.update_view((0, 0), {"Z_F": 1}, instance=i)
+        assert np.allclose(other.marginals_flat(), b2.marginals_flat(), atol=1e-12)
