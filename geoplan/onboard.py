@@ -29,7 +29,7 @@ from .footprint import footprint_subcells
 from .mission import Mission
 from .planners import MissionState, Planner, PlannerError, make_planner, planner_finished
 from .rover import Action, Pose, action_mask, apply_motion
-from .sensors import Observation, RoverMap, assimilate
+from .sensors import Observation, RoverMap, assimilate, mission_engine
 from .simulate import decision_rng, log_entry, reseed_for_decision
 from .state import (RoverState, StateError, check_planner, fingerprint, load_state, planner_settings,
                     save_state)
@@ -54,7 +54,8 @@ def init_state(mission: Mission, path: str | Path, seed: int = 0, budget: float 
         raise StateError(f"a seed is a whole number >= 0, not {seed!r}")
     settings = planner_settings(planner, options)
     make_planner(planner, mission, decision_rng(int(seed), 0), **settings["options"])  # refuse a bad planner now
-    belief = new_belief(mission.model, mission.rows, mission.cols, capacity=1024)
+    belief = new_belief(mission.model, mission.rows, mission.cols, engine=mission_engine(mission.model, mission.sensors),
+                        capacity=1024)
     rmap = RoverMap(mission.rows, mission.cols, mission.subgrid)
     state = RoverState(belief, rmap, float(mission.budget if budget is None else budget), int(seed), settings,
                        {}, [], belief.entropy(), mission.name, fingerprint(mission, settings))

@@ -26,7 +26,7 @@ from .footprint import Footprint, footprint_subcells, inside_footprint
 from .rover import Pose
 from .world import World
 
-__all__ = ["SensorSpec", "RoverMap", "Observation", "InstanceReading", "Coverage", "coverage", "observe_world",
+__all__ = ["SensorSpec", "mission_engine", "RoverMap", "Observation", "InstanceReading", "Coverage", "coverage", "observe_world",
            "observe_belief", "assimilate", "observation_to_json", "observation_from_json"]
 
 
@@ -50,6 +50,23 @@ class SensorSpec:
     #: how a location cell the footprint covers in part counts when the sensor reads a cell
     #: variable: ``any``, ``centre`` or ``fraction>=X`` (docs/model.md section 10.4)
     cell_coverage: str | None = None
+
+
+def mission_engine(model: KnowledgeModel, sensors: "dict[str, SensorSpec]", engine: str = "auto") -> str:
+    """The belief engine for a mission: ``engine``, except that ``auto`` takes the general
+    engine when a sensor may see clutter on a plate whose density depends on a cell variable
+    (the tree engine weighs clutter only under a constant density, docs/model.md section 10.3)."""
+    if engine != "auto":
+        return engine
+    for spec in sensors.values():
+        if spec.kind != "footprint" or spec.false_detection <= 0.0 or spec.reads not in model.sensors:
+            continue
+        for r in model.sensors[spec.reads].readings:
+            plate = model.plates.get(model.variables[r].plate)
+            dens = getattr(plate, "density", None)
+            if dens is not None and dens.given is not None and not np.all(dens.probability == dens.probability[0]):
+                return "cluster"
+    return engine
 
 
 @dataclass
@@ -450,11 +467,11 @@ def observe_belief(belief: AnyBelief, rmap: RoverMap, spec: SensorSpec, pose: Po
             values = np.zeros((len(members), len(reads)), dtype=np.int64)
             for j, (cell, i) in enumerate(members):
                 if is_clutter[j]:
-                    row = {r: int(rng.integers(model.variables[r].card)) for r in reads}
+                    drawn = {r: int(rng.integers(model.variables[r].card)) for r in reads}
                 else:
-                    row = belief.sample_readings(cell, reads, rng, instance=i)
-                values[j] = [row[r] for r in reads]
-                dh += belief.update_view(cell, row, instance=i)
+                    drawn = belief.sample_readings(cell, reads, rng, instance=i)
+                values[j] = [drawn[r] for r in reads]
+                dh += belief.update_view(cell, drawn, instance=i)
         else:
             values, d = belief.sample_and_update(plate, members, reads, rng)
             dh += d

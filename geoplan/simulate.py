@@ -18,7 +18,7 @@ from knowledge.inference import AnyBelief, accuracy_score, new_belief
 from .mission import Mission
 from .planners import MissionState, PlannerError, make_planner, planner_finished
 from .rover import Pose, action_mask, apply_motion
-from .sensors import Observation, RoverMap, SensorSpec, assimilate, observe_world
+from .sensors import Observation, RoverMap, SensorSpec, assimilate, mission_engine, observe_world
 from .world import World, generate_world
 
 __all__ = ["MissionResult", "run_mission", "mission_rngs", "decision_rng", "reseed_for_decision", "PLANNER_STREAM",
@@ -153,6 +153,7 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
     rngs = mission_rngs(seed)
     world = generate_world(mission.model, mission.rows, mission.cols, mission.subgrid, rngs["world"], mission.regions)
     pose = start_pose(mission, rngs["start"])
+    engine = mission_engine(mission.model, mission.sensors, engine)
     belief = new_belief(mission.model, mission.rows, mission.cols, engine=engine, capacity=1024)
     rmap = RoverMap(mission.rows, mission.cols, mission.subgrid)
     # the planner's generator is set to decision_rng(seed, step) before each decision (reseed_for_decision)

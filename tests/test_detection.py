@@ -245,3 +245,80 @@ def test_rated_surveys_survive_trials_copies_and_saving(tmp_path: Path, engine: 
         b2 = b.copy()
         b2.update_view((0, 0), {"Z_F": 1}, instance=i)
         assert np.allclose(other.marginals_flat(), b2.marginals_flat(), atol=1e-12)
+
+
+# -- missions ------------------------------------------------------------------------------------
+def _log_digest(log: dict) -> str:
+    import hashlib
+    import json
+
+    return hashlib.sha256(json.dumps(log, sort_keys=True).encode()).hexdigest()[:16]
+
+
+#: full-log digests of Mars missions (budget 12) made by commit 2aa8d71, before the belief modelled
+#: detection: a perfect camera (detection 1, false detection 0) must play exactly as it did.
+#: Regenerate only for a change that is meant to alter seeded Mars results, and say so.
+MARS_BEFORE = {
+    ("greedy", 1): "be60bd404e35b73b", ("greedy", 2): "223b1eded5103360",
+    ("random", 1): "3e0ffb6cf33d0b6e", ("random", 2): "ee4d2c6ae28ded86",
+    ("fixed", 1): "5962b4fe058a5dc2", ("fixed", 2): "2b9e02a576e1bb98",
+    ("mcts", 1): "abadcd8f7c2299f7", ("mcts", 2): "07b8a0a5341f63d1",
+    ("greedy-cluster", 1): "ac3c3b5006b88b02", ("greedy-cluster", 2): "25e3906175345799",
+}
+
+
+@pytest.mark.parametrize("planner,seed", sorted(MARS_BEFORE))
+def test_mars_plays_exactly_as_before_the_detection_model(planner: str, seed: int) -> None:
+    from geoplan.mission import load_mission
+    from geoplan.simulate import run_mission
+
+    name, _, engine = planner.partition("-")
+    options = {"iterations": 20} if name == "mcts" else {}
+    log = run_mission(load_mission("mars").with_budget(12), name, seed=seed, options=options,
+                      engine=engine or "auto").log
+    assert _log_digest(log) == MARS_BEFORE[(planner, seed)]
+
+
+def _imperfect(d: float, f: float):
+    from dataclasses import replace
+
+    from geoplan.mission import load_mission
+
+    m = load_mission("mars").with_budget(10)
+    sensors = dict(m.sensors)
+    sensors["camera"] = replace(sensors["camera"], detection=d, false_detection=f)
+    return replace(m, sensors=sensors)
+
+
+@pytest.mark.parametrize("engine", ["tree", "cluster"])
+def test_a_mission_with_misses_and_clutter_runs_and_repeats(engine: str) -> None:
+    from geoplan.simulate import run_mission
+
+    m = _imperfect(0.8, 0.002)
+    a = run_mission(m, "greedy", seed=3, engine=engine).log
+    b = run_mission(m, "greedy", seed=3, engine=engine).log
+    assert a == b
+    assert a["final"]["information_gain"] > 0
+    perfect = run_mission(_imperfect(1.0, 0.0), "greedy", seed=3, engine=engine).log
+    assert a != perfect
+
+
+def test_compiled_rollouts_leave_imperfect_sensors_to_python() -> None:
+    from geoplan.planners import _rollout
+    from knowledge.inference import new_belief
+
+    for d, f, want in ((1.0, 0.0, True), (0.9, 0.0, False), (1.0, 0.01, False)):
+        m = _imperfect(d, f)
+        assert _rollout.supported(m, new_belief(m.model, m.rows, m.cols)) is want
+
+
+def test_sampled_detections_follow_the_detection_model(tmp_path: Path) -> None:
+    """Planning draws how many new sub-cells show a real instance (rho d each) and how many
+    clutter ((1 - rho) f each): the means over many draws match."""
+    km = model(CONSTANT, tmp_path)
+    rng = np.random.default_rng(0)
+    for engine in (Belief, ClusterBelief):
+        b = engine(km, 1, 1)
+        real, clutter = zip(*(b.sample_detections("rock", [(0, 0)], [400], rng, 0.7, 0.05) for _ in range(400)))
+        assert abs(np.mean(real) - 400 * 0.3 * 0.7) < 1.0
+        assert abs(np.mean(clutter) - 400 * 0.7 * 0.05) < 0.6
