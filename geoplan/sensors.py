@@ -456,10 +456,12 @@ def observe_belief(belief: AnyBelief, rmap: RoverMap, spec: SensorSpec, pose: Po
                     belief.may_be_clutter(plate, cell, i, spec.detection, spec.false_detection)
                 members.append((cell, i))
                 is_clutter.append(bool(g))
+            # the count is given: instances met later in sub-cells searched before (a rock missed
+            # by an imperfect sensor) were added to the cell too, and are no detection of these
             if perfect:
-                dh += belief.survey(plate, cell, len(subs))
+                dh += belief.survey(plate, cell, len(subs), found=k_all)
             else:
-                dh += belief.survey(plate, cell, len(subs), detection=spec.detection,
+                dh += belief.survey(plate, cell, len(subs), found=k_all, detection=spec.detection,
                                     false_detection=spec.false_detection)
         if spec.false_detection > 0.0:
             # one instance at a time through update_view (the mixture of a possible clutter

@@ -294,12 +294,15 @@ def _imperfect(d: float, f: float):
 def test_a_mission_with_misses_and_clutter_runs_and_repeats(engine: str) -> None:
     from geoplan.simulate import run_mission
 
+    # with misses a camera view can meet a rock an earlier view missed in a sub-cell it had
+    # searched: planning must not count such a rock as a detection of the sub-cells it searches next
     m = _imperfect(0.8, 0.002)
-    a = run_mission(m, "greedy", seed=3, engine=engine).log
-    b = run_mission(m, "greedy", seed=3, engine=engine).log
+    opts = {"samples": 3}
+    a = run_mission(m, "greedy", seed=3, engine=engine, options=opts).log
+    b = run_mission(m, "greedy", seed=3, engine=engine, options=opts).log
     assert a == b
     assert a["final"]["information_gain"] > 0
-    perfect = run_mission(_imperfect(1.0, 0.0), "greedy", seed=3, engine=engine).log
+    perfect = run_mission(_imperfect(1.0, 0.0), "greedy", seed=3, engine=engine, options=opts).log
     assert a != perfect
 
 
