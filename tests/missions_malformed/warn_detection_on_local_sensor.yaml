@@ -1,0 +1,23 @@
+# a detection rate on a local sensor: only footprint sensors detect instances
+# warn: 19 | detection of 'uv' is ignored | only footprint sensors | remove 'detection'
+geoplan-mission: 1
+name: broken
+knowledge: ../../domains/mars/knowledge.yaml
+grid: {rows: 10, cols: 10, subgrid: 4}
+rover:
+  start: {x: 1, y: 2, heading: 0}
+  motions:
+    forward: {turn: 0, advance: 1}
+    left90: {turn: 2}
+sensors:
+  camera:
+    reads: camera
+    kind: footprint
+    cost: 1
+    footprint: {along: 6, across: 4, offset: 2}
+  uv:
+    detection: 0.9  # <- here
+    reads: uv
+    kind: local
+    cost: 8
+budget: 20
