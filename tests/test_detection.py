@@ -79,10 +79,23 @@ def brute_force(density: str, cells: int, sub: int, seen: dict[tuple[int, int], 
     sub-cell showed no detection.  A sub-cell is hidden-empty or holds a rock of class r and
     feature s; a detection comes from the rock (probability d) or, on empty ground, from clutter
     (probability f), whose readings are uniform over their states."""
+    return _enumerate(density, cells, sub, seen, d, f)[0]
+
+
+def count_posterior(density: str, sub: int, seen: dict[tuple[int, int], tuple[int | None, int | None]],
+                    d: float, f: float) -> np.ndarray:
+    """P(N = n | the survey outcome) of a 1 x 1 world, by the same enumeration."""
+    return _enumerate(density, 1, sub, seen, d, f)[1]
+
+
+def _enumerate(density: str, cells: int, sub: int, seen: dict[tuple[int, int], tuple[int | None, int | None]],
+               d: float, f: float) -> tuple[np.ndarray, np.ndarray]:
     rho = rho_of(density)
+    counts = np.zeros(sub + 1)  # of the first cell, jointly with the others' sums
     post = np.zeros((2,) * cells)
     for ls in itertools.product(range(2), repeat=cells):
         total = math.prod(PRIOR[l] for l in ls)
+        by_count = np.zeros(sub + 1)
         for c, l in enumerate(ls):
             # every joint hidden state of the cell's sub-cells: each None (empty) or (r, s)
             cell_sum = 0.0
@@ -108,16 +121,28 @@ def brute_force(density: str, cells: int, sub: int, seen: dict[tuple[int, int], 
                     if p == 0.0:
                         break
                 cell_sum += p
+                if c == 0:
+                    by_count[sum(h is not None for h in hidden)] += p
             total *= cell_sum
+            if c == 0:
+                first = cell_sum
         post[ls] = total
+        counts += by_count * (total / first if first > 0 else 0.0)
     post /= post.sum()
-    return np.array([[post.sum(axis=tuple(k for k in range(cells) if k != c))[l] for l in range(2)]
+    marg = np.array([[post.sum(axis=tuple(k for k in range(cells) if k != c))[l] for l in range(2)]
                      for c in range(cells)])
+    return marg, counts / counts.sum()
 
 
 def belief_posterior(engine: type, km: knowledge.KnowledgeModel, cells: int, sub: int,
                      seen: dict[tuple[int, int], tuple[int | None, int | None]], d: float, f: float,
                      split: bool = False) -> np.ndarray:
+    return np.asarray(belief_after(engine, km, cells, sub, seen, d, f, split).marginals_flat())
+
+
+def belief_after(engine: type, km: knowledge.KnowledgeModel, cells: int, sub: int,
+                 seen: dict[tuple[int, int], tuple[int | None, int | None]], d: float, f: float,
+                 split: bool = False):
     b = engine(km, 1, cells)
     for c in range(cells):
         ids = []
@@ -136,7 +161,7 @@ def belief_posterior(engine: type, km: knowledge.KnowledgeModel, cells: int, sub
                 b.update_view((0, c), reads, instance=i)
     if isinstance(b, Belief):
         b.refine(tol=1e-12, max_iter=500)
-    return np.asarray(b.marginals_flat())
+    return b
 
 
 OUTCOMES = {
@@ -185,6 +210,22 @@ def test_density_given_the_target_with_clutter_matches_enumeration_on_the_genera
     seen = OUTCOMES[outcome]
     want = brute_force(GIVEN, 1, 4, seen, d, f)
     got = belief_posterior(ClusterBelief, km, 1, 4, seen, d, f)
+    assert np.allclose(got, want, atol=1e-9, rtol=0), (got, want)
+
+
+@pytest.mark.parametrize("engine", [Belief, ClusterBelief], ids=["tree", "general"])
+@pytest.mark.parametrize("outcome", sorted(OUTCOMES))
+@pytest.mark.parametrize("density,rates", [(CONSTANT, (0.7, 0.1)), (CONSTANT, (1.0, 0.05)), (GIVEN, (0.6, 0.0)),
+                                           (GIVEN, (0.8, 0.2)), (CONSTANT, (1.0, 0.0))])
+def test_the_instance_count_posterior_matches_enumeration(tmp_path: Path, engine: type, outcome: str,
+                                                          density: str, rates: tuple[float, float]) -> None:
+    """P(how many instances the 4 searched sub-cells hold | detections, readings, misses)."""
+    d, f = rates
+    if engine is Belief and density == GIVEN and f > 0:
+        pytest.skip("the tree engine weighs clutter under a constant density only")
+    seen = OUTCOMES[outcome]
+    want = count_posterior(density, 4, seen, d, f)
+    got = belief_after(engine, model(density, tmp_path), 1, 4, seen, d, f).instance_count_posterior("rock", (0, 0))
     assert np.allclose(got, want, atol=1e-9, rtol=0), (got, want)
 
 

@@ -728,6 +728,31 @@ class Belief(GridViews):
         self._clutter[c] = (w, new_reads, tuple(float(x) for x in g))
         return float(dh)
 
+    def _count_condition(self, plate: str, cell: Cell) -> tuple[np.ndarray, np.ndarray]:
+        """The belief of the density's condition (the target) and the density per state."""
+        pr = self.plan.density_target.get(plate)
+        if pr is None:
+            raise InferenceError(f"plate '{plate}' has no density, so its instance count has no model")
+        return np.asarray(self.marg[self._flat(cell)], dtype=float), np.asarray(pr, dtype=float)
+
+    def _detection_reality(self, plate: str, cell: Cell) -> np.ndarray:
+        """P(real | target state, readings) of each detection of the cell that may be clutter."""
+        rows = []
+        root = None
+        for copies in self._instances.get((plate, cell), []):
+            c = copies[0]
+            if c not in self._clutter:
+                continue
+            root = root or self._root_of(plate)
+            rv = self.model.variables[root]
+            if rv.kernel is not None and rv.kernel.radius > 0:
+                raise InferenceError(f"the instance count of '{plate}' is not kept where its root has a kernel")
+            w, reads, _ = self._clutter[c]
+            lam, log_c = self._lam_below(plate, root, reads)
+            real = w * (np.asarray(rv.table, dtype=float).T @ lam)  # sum_x P(x | l) lam(x), per l
+            rows.append(real / (real + (1.0 - w) * math.exp(log_c)))
+        return np.array(rows).reshape(len(rows), len(self.plan.prior))
+
     # -- loopy belief propagation ----------------------------------------------------------
     def refine(self, damping: float = 0.0, tol: float = 1e-6, max_iter: int = 200) -> BPResult:
         """Loopy BP over all evidence so far: sweep every copy's messages until the largest

@@ -795,6 +795,33 @@ class ClusterBelief(GridViews):
         d = self.plan.cdec[pp.density_given]
         return np.array([pp.density[d[self._draw(self.bel[self._flat(c)], rng)]] for c in cells], dtype=float)
 
+    def _count_condition(self, plate: str, cell: Cell) -> tuple[np.ndarray, np.ndarray]:
+        """The belief of the cell's joint state and the density in each."""
+        pp = self.plan.plates[plate]
+        if pp.density is None:
+            raise InferenceError(f"plate '{plate}' has no density, so its instance count has no model")
+        rho = np.full(self.plan.kc, float(pp.density[0])) if pp.density_given < 0 else \
+            np.asarray(pp.density[self.plan.cdec[pp.density_given]], dtype=float)
+        return np.asarray(self.bel[self._flat(cell)], dtype=float), rho
+
+    def _detection_reality(self, plate: str, cell: Cell) -> np.ndarray:
+        """P(real | cell joint state, readings) of each detection of the cell that may be clutter."""
+        pp = self.plan.plates[plate]
+        rows = []
+        for i in self._instances.get((plate, cell), []):
+            entry = self._clutter.get((plate, i))
+            if entry is None:
+                continue
+            if pp.par >= 0:
+                raise InferenceError(f"the instance count of '{plate}' is not kept where its instances have a "
+                                     "kernel parent")
+            w, log_c, off = entry
+            lam = self._lam[plate][i]
+            m = max(off, log_c)
+            real = w * (pp.psi[:, 0, :] @ np.exp(lam)) * math.exp(off - m)
+            rows.append(real / (real + (1.0 - w) * math.exp(log_c - m)))
+        return np.array(rows).reshape(len(rows), self.plan.kc)
+
     # -- detections that may be clutter (docs/model.md section 10.3) ---------------------------
     def may_be_clutter(self, plate: str, cell: Cell, instance: int, detection: float, false_detection: float) -> None:
         """Declare instance ``instance`` of ``plate`` in ``cell`` a detection by a sensor of these

@@ -21,6 +21,7 @@ class GridViews:
     model: Any
     _instances: dict
     _surveys: dict
+    _rated: dict
 
     @property
     def rows(self) -> int:
@@ -73,6 +74,47 @@ class GridViews:
         return sample_detections(rho, subcells, d, f, rng)
 
     def _draw_density(self, plate: str, cells: Any, rng: Any) -> Any:  # pragma: no cover - each engine has its own
+        raise NotImplementedError
+
+    def instance_count_posterior(self, plate: str, cell: Cell) -> Any:
+        """P(N = n | the evidence), n = 0..searched: how many instances of ``plate`` the searched
+        sub-cells of ``cell`` hold (docs/model.md section 10.3).  Given the state l of the
+        density's condition, each detection is a real instance with its own posterior
+        probability (1 for a sensor without clutter) and each searched sub-cell without a
+        detection holds a missed instance with probability rho_l (1 - d) / (1 - q_l); the
+        count is their sum, mixed over the belief of l.  Exact where the belief is (no
+        kernels); only for plates whose instances have no kernel parent."""
+        from math import comb
+
+        import numpy as np
+
+        cell = self._cell(cell)
+        n_all, k_all = self._surveys.get((plate, cell), (0, 0))
+        weights, rho = self._count_condition(plate, cell)
+        real = self._detection_reality(plate, cell)  # (detections, states): P(real | l, readings)
+        certain = k_all - real.shape[0]  # detections by sensors without clutter: real instances
+        rated = {(e[0], e[1]): (e[2], e[3]) for e in self._rated.get((plate, cell), ())}
+        out = np.zeros(n_all + 1)
+        for l, b in enumerate(weights):
+            if b == 0.0:
+                continue
+            dist = np.zeros(certain + 1)
+            dist[certain] = 1.0
+            for j in range(real.shape[0]):
+                pj = float(real[j, l])
+                dist = np.convolve(dist, [1.0 - pj, pj])
+            for (d, f), (n, k) in rated.items():
+                q = rho[l] * d + (1.0 - rho[l]) * f
+                miss = rho[l] * (1.0 - d) / (1.0 - q) if q < 1.0 else 0.0
+                dist = np.convolve(dist, [comb(n - k, i) * miss ** i * (1 - miss) ** (n - k - i)
+                                          for i in range(n - k + 1)])
+            out[: len(dist)] += b * dist[: n_all + 1]
+        return out / out.sum()
+
+    def _count_condition(self, plate: str, cell: Cell) -> tuple[Any, Any]:  # pragma: no cover - per engine
+        raise NotImplementedError
+
+    def _detection_reality(self, plate: str, cell: Cell) -> Any:  # pragma: no cover - per engine
         raise NotImplementedError
 
     def _cell(self, cell: Cell) -> Cell:
