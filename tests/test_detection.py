@@ -296,15 +296,16 @@ def _log_digest(log: dict) -> str:
     return hashlib.sha256(json.dumps(log, sort_keys=True).encode()).hexdigest()[:16]
 
 
-#: full-log digests of Mars missions (budget 12) made by commit 2aa8d71, before the belief modelled
-#: detection: a perfect camera (detection 1, false detection 0) must play exactly as it did.
-#: Regenerate only for a change that is meant to alter seeded Mars results, and say so.
+#: full-log digests of Mars missions (budget 12; MCTS with 20 iterations) made by commit e1c4fca
+#: (main, Mars pack 1.1.0), before the belief modelled detection: a perfect camera (detection 1,
+#: false detection 0) must play exactly as it did.  Regenerate only for a change that is meant
+#: to alter seeded Mars results, and say so.
 MARS_BEFORE = {
-    ("greedy", 1): "be60bd404e35b73b", ("greedy", 2): "223b1eded5103360",
-    ("random", 1): "3e0ffb6cf33d0b6e", ("random", 2): "ee4d2c6ae28ded86",
-    ("fixed", 1): "5962b4fe058a5dc2", ("fixed", 2): "2b9e02a576e1bb98",
-    ("mcts", 1): "abadcd8f7c2299f7", ("mcts", 2): "07b8a0a5341f63d1",
-    ("greedy-cluster", 1): "ac3c3b5006b88b02", ("greedy-cluster", 2): "25e3906175345799",
+    ("greedy", 1): "160dd4cb6a41cb2e", ("greedy", 2): "8f4073a9c83b689e",
+    ("random", 1): "ec8398950f6cec88", ("random", 2): "eb4b517a11b6aa93",
+    ("fixed", 1): "243e4c5c408becea", ("fixed", 2): "0e05d813cc95c971",
+    ("mcts", 1): "e1ce28cac220a2e8", ("mcts", 2): "78023d86500fe84a",
+    ("greedy-cluster", 1): "057b8279a6f2d8f5", ("greedy-cluster", 2): "86f3e5c8ae2418ac",
 }
 
 

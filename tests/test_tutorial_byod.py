@@ -94,6 +94,19 @@ def test_the_page_runs_as_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     for planner in ("greedy", "random", "fixed"):
         for name in ("mission.json", "truth.png", "belief.png", "metrics.png"):
             assert (tmp_path / "out" / planner / name).stat().st_size > 0
+    # the readings the prose counts are those of the logs
+    import json
+
+    def used(planner: str, sensor: str) -> int:
+        steps = json.loads((tmp_path / "out" / planner / "mission.json").read_text())["steps"]
+        return sum(s["action"].endswith("+" + sensor) for s in steps)
+
+    text = " ".join(PAGE.read_text(encoding="utf-8").split())
+    greedy = re.search(r"Greedy spent its whole budget on the camera \((\d+) camera readings\)", text)
+    rand = re.search(r"random spent it on whatever came up \((\d+) probes, (\d+) camera readings\)", text)
+    assert greedy and rand
+    assert used("greedy", "camera") == int(greedy.group(1)) and used("greedy", "probe") == 0
+    assert (used("random", "probe"), used("random", "camera")) == (int(rand.group(1)), int(rand.group(2)))
 
 
 def test_the_mistakes_shown_are_what_validate_says(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
