@@ -48,14 +48,27 @@ class RolloutArrays:
     scratch: tuple = ()
 
 
+def unsupported_reason(mission: Mission, belief) -> str | None:
+    """Why no compiled rollout plays ``mission`` on ``belief`` like the Python rollout (None
+    when one does: :func:`rollout` on the tree engine, :func:`geoplan.planners._rollout_cluster.rollout`
+    on the general engine).  The tree rollout charges the sensors' costs only, so motions
+    that cost budget go to the Python rollout there."""
+    engine = getattr(belief, "engine", "")
+    if engine == "cluster":
+        from . import _rollout_cluster
+
+        return _rollout_cluster.unsupported_reason(mission, belief)
+    if engine != "tree":
+        return f"no compiled rollout for engine {engine!r}"
+    if any(mo.cost != 0.0 for mo in mission.motions):
+        return "a motion costs budget (the tree engine's compiled rollout charges sensors only)"
+    return None
+
+
 def supported(mission: Mission, belief) -> bool:
-    """Whether :func:`rollout` plays this mission exactly like the Python rollout: it draws
-    instance counts but leaves out the density evidence, which only a density that depends
-    on the target carries, and it charges the sensors' costs only, so motions that cost
-    budget go to the Python rollout."""
-    if getattr(belief, "engine", "") != "tree" or any(mo.cost != 0.0 for mo in mission.motions):
-        return False
-    return all(np.all(d == d[0]) for d in belief.plan.density_target.values())
+    """Whether a compiled rollout plays this mission exactly like the Python rollout (see
+    :func:`unsupported_reason`)."""
+    return unsupported_reason(mission, belief) is None
 
 
 def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> RolloutArrays:

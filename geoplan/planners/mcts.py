@@ -91,7 +91,9 @@ def rollout_reward(state: MissionState, sequence: list[int], rng: np.random.Gene
     pose, budget = state.pose, state.budget
     gain = 0.0
     steps = 0
-    with belief.trial(), rmap.trial():
+    # on the general engine rollouts use its cheap local updates, as the compiled rollout does
+    local = getattr(belief, "engine", "") == "cluster"
+    with (belief.trial(local=True) if local else belief.trial()), rmap.trial():  # type: ignore[call-arg]
         k = 0
         while True:
             if k < len(sequence):
@@ -208,11 +210,11 @@ class MCTSPlanner:
 
         m = state.mission
         start = time.perf_counter()
-        compiled = self.compiled and _rollout.supported(m, state.belief)
+        why = _rollout.unsupported_reason(m, state.belief) if self.compiled else None
+        compiled = self.compiled and why is None
         if self.compiled and not compiled and not self._warned:
             self._warned = True
-            log.warning("MCTS: compiled rollouts need the tree engine and a density that does not depend on the "
-                        "target; this mission runs Python rollouts (much slower)")
+            log.warning("MCTS: this mission runs Python rollouts (much slower): %s", why)
         self.rollout_mode = "compiled" if compiled else "python"
         run = self._compiled_rollout(state, rng) if compiled else None
         avail: dict[tuple[int, int, int, float], list[int]] = {}  # available actions by node state
@@ -279,17 +281,25 @@ class MCTSPlanner:
 
     def _compiled_rollout(self, state: MissionState, rng: np.random.Generator):
         """A function ``seq -> reward`` running :func:`geoplan.planners._rollout.rollout`."""
-        from . import _rollout
+        from . import _rollout, _rollout_cluster
 
         from knowledge.inference import Belief
 
         belief, rmap = state.belief, state.rmap
-        assert isinstance(belief, Belief)  # compiled rollouts run on the tree engine only (_rollout.supported)
-        arr = _rollout.prepare(state.mission, belief, rmap)
-        S, P, W = belief._S(), belief.plan.arrays, belief._W
         h_now = belief.entropy()
         pose, budget = state.pose, float(state.budget)
         horizon = -1 if self.horizon is None else self.horizon
+        if not isinstance(belief, Belief):  # the general engine (_rollout.supported)
+            carr = _rollout_cluster.prepare(state.mission, belief, rmap)
+
+            def run_cluster(seq: list[int]) -> float:
+                gain, _, _ = _rollout_cluster.rollout(np.array(seq, dtype=np.int64), pose.x, pose.y, pose.heading,
+                                                      budget, rng, carr, horizon)
+                return gain / h_now if h_now > 0 else 0.0
+
+            return run_cluster
+        arr = _rollout.prepare(state.mission, belief, rmap)
+        S, P, W = belief._S(), belief.plan.arrays, belief._W
 
         def run(seq: list[int]) -> float:
             gain, _, _ = _rollout.rollout(np.array(seq, dtype=np.int64), pose.x, pose.y, pose.heading, budget, rng,

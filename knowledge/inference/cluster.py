@@ -64,6 +64,13 @@ _PER_EDGE = ("enext", "ef", "eslot")
 _PER_CELL = ("logloc", "bel", "ent", "head")
 
 
+def _no_journal(kc: int, W: int, kp: int) -> tuple:
+    """The journal argument of cluster_kernels.local_update, switched off."""
+    return (False, np.zeros(0, dtype=np.bool_), np.zeros(0, dtype=np.int64), np.zeros((0, kc)), np.zeros((0, kc)),
+            np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.bool_), np.zeros(0, dtype=np.int64),
+            np.zeros((0, kc)), np.zeros((0, W, kp)), np.zeros((0, kc, kp)))
+
+
 class ClusterBelief(GridViews):
     """Marginals of a tiled network's latent variables, kept at a converged fixed point.
 
@@ -131,6 +138,9 @@ class ClusterBelief(GridViews):
         self._snap: _Snapshot | None = None
         self._deferred = 0
         self._in_trial = False
+        self._local = False
+        self._moved: list[int] = []
+        self._view: list[int] | None = None
         self.last_updates = 0
         self._scratch()
         start = p.__dict__.get("_initial")
@@ -163,6 +173,11 @@ class ClusterBelief(GridViews):
         self._sw = np.zeros((2, W, max(kc, p.kpmax)))
         self._tmp = np.zeros((2, kmax))
         self._changes = np.zeros(W + 1)
+        n = p.n_cells
+        self._mark = np.zeros(n, dtype=np.int64)
+        self._moved_buf = np.zeros(n, dtype=np.int64)
+        self._jcount = np.zeros(2, dtype=np.int64)
+        self._nojournal = _no_journal(kc, W, p.kpmax)
 
     # -- views ---------------------------------------------------------------------------
     @property
@@ -257,6 +272,21 @@ class ClusterBelief(GridViews):
         p = self.plan
         pend = [f for f in dict.fromkeys(self._pending)]
         self._pending.clear()
+        if self._local and self._in_trial:
+            moved = list(dict.fromkeys(self._moved))
+            self._moved.clear()
+            if not pend and not moved:
+                return K.OK, 0
+            self._moved_buf[: len(moved)] = moved
+            spread = self._view is None
+            status, n_moved = K.local_update(
+                np.array(pend, dtype=np.int64), len(pend), self._moved_buf, len(moved), self._mark, spread, tol,
+                len(p.ckern_vars), self.fh, self.fk, self.fp, self.fkp, self.G, self.mh, self.mw, p.win_idx, p.win_w,
+                self.logloc, self.head, self.enext, self.ef, self.eslot, p.cdec, self.bel, self.ent, p.tidx, p.ccard,
+                self._skc, self._sw, self._tmp, self._changes, self._nojournal, self._jcount)
+            if not spread:  # a view's readings: spread once at its end (sample_and_update)
+                self._view.extend(int(c) for c in self._moved_buf[:n_moved])
+            return int(status), 0
         if not pend:
             return K.OK, 0
         self.queue[: len(pend)] = pend
@@ -275,6 +305,9 @@ class ClusterBelief(GridViews):
             row -= row[np.isfinite(row)].max()
         if self._recompute(c) != K.OK:
             raise _Impossible()
+        if self._local and self._in_trial:  # the local update starts from the cell (see trial)
+            self._moved.append(c)
+            return
         e = self.head[c]
         while e >= 0:
             self._pending.append(int(self.ef[e]))
@@ -302,10 +335,16 @@ class ClusterBelief(GridViews):
         self._surveys = dict(surv)
         self._inst_f = {k: list(v) for k, v in inst_f.items()}
         self._pending.clear()
+        self._moved.clear()
 
     @contextmanager
-    def trial(self) -> Iterator["ClusterBelief"]:
+    def trial(self, local: bool = False) -> Iterator["ClusterBelief"]:
         """Try readings out and undo them afterwards (updates use ``trial_tol`` inside).
+
+        With ``local`` every update inside is the cheap local update of planners' rollouts
+        (:func:`~knowledge.inference.cluster_kernels.local_update`: the factor that received the
+        evidence, then once the kernel factors of each cell that moved; no residual schedule),
+        as the compiled rollout of :mod:`geoplan.planners._rollout_cluster` does.
 
         >>> import knowledge
         >>> b = ClusterBelief(knowledge.load("domains/mars"), 2, 2)
@@ -319,10 +358,12 @@ class ClusterBelief(GridViews):
             raise InferenceError("trials do not nest; copy() the belief instead")
         snap = self._take()
         self._in_trial = True
+        self._local = bool(local)
         try:
             yield self
         finally:
             self._in_trial = False
+            self._local = False
             self._restore(snap)
 
     @contextmanager
@@ -372,7 +413,7 @@ class ClusterBelief(GridViews):
         new._instances = {k: list(v) for k, v in self._instances.items()}
         new._surveys = dict(self._surveys)
         new._pending = []
-        new._snap, new._deferred, new._in_trial = None, 0, False
+        new._snap, new._deferred, new._in_trial, new._local, new._moved, new._view = None, 0, False, False, [], None
         new._scratch()
         return new
 
@@ -732,10 +773,20 @@ class ClusterBelief(GridViews):
         readings in before the next is drawn.  Returns (values (n, len(variables)), dh)."""
         out = np.zeros((len(members), len(variables)), dtype=np.int64)
         h0 = self.entropy()
-        for k, (cell, i) in enumerate(members):
-            vals = self.sample_readings(cell, variables, rng, instance=i)
-            out[k] = [vals[v] for v in variables]
-            self.update_view(cell, vals, instance=i)
+        local = self._local and self._in_trial
+        if local:  # the local update folds each reading into its cell; the kernels spread once, at the end
+            self._view = []
+        try:
+            for k, (cell, i) in enumerate(members):
+                vals = self.sample_readings(cell, variables, rng, instance=i)
+                out[k] = [vals[v] for v in variables]
+                self.update_view(cell, vals, instance=i)
+        finally:
+            view, self._view = self._view, None
+        if local and view:
+            self._moved.extend(view)
+            if self._run(self._tol(), self._cap())[0] != K.OK:
+                raise ImpossibleEvidence("the evidence has probability zero given the evidence so far")
         return out, self.entropy() - h0
 
     def sample_instance_counts(self, plate: str, cells: Sequence[Cell], subcells: Sequence[int],

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from knowledge._jit import njit
 
-__all__ = ["OK", "IMPOSSIBLE", "recompute", "propagate", "cluster_entropy"]
+__all__ = ["OK", "IMPOSSIBLE", "recompute", "propagate", "cluster_entropy", "local_update"]
 
 OK = 0
 IMPOSSIBLE = 1
@@ -329,3 +329,162 @@ def instance_table(psi, loglam, out) -> int:
                 s += psi[x, a, i] * lam[i]
             out[x, a] = s
     return OK
+
+
+@njit(cache=True)
+def _journal_cell(c, logloc, bel, ent, head, journal, jcount) -> None:
+    """Save cell c's rows before their first change (when the journal is on)."""
+    jon, jc, jc_ids, j_log, j_bel, j_ent, j_head = journal[0], journal[1], journal[2], journal[3], journal[4], \
+        journal[5], journal[6]
+    if jon and not jc[c]:
+        jc[c] = True
+        jc_ids[jcount[0]] = c
+        jcount[0] += 1
+        for x in range(bel.shape[1]):
+            j_log[c, x] = logloc[c, x]
+            j_bel[c, x] = bel[c, x]
+        j_ent[c] = ent[c]
+        j_head[c] = head[c]
+
+
+@njit(cache=True)
+def journal_factor(f, mh, mw, G, journal, jcount) -> None:
+    """Save factor f's messages and table before their first change (factors older than the
+    journal only: ``jf`` covers them)."""
+    jon, jf, jf_ids, j_mh, j_mw, j_G = journal[0], journal[7], journal[8], journal[9], journal[10], journal[11]
+    if jon and f < jf.shape[0] and not jf[f]:
+        jf[f] = True
+        jf_ids[jcount[1]] = f
+        jcount[1] += 1
+        for x in range(mh.shape[1]):
+            j_mh[f, x] = mh[f, x]
+            for a in range(G.shape[2]):
+                j_G[f, x, a] = G[f, x, a]
+        for j in range(mw.shape[1]):
+            for a in range(mw.shape[2]):
+                j_mw[f, j, a] = mw[f, j, a]
+
+
+@njit(cache=True)
+def journal_cell(c, logloc, bel, ent, head, journal, jcount) -> None:
+    """:func:`_journal_cell` for callers outside this module."""
+    _journal_cell(c, logloc, bel, ent, head, journal, jcount)
+
+
+@njit(cache=True)
+def _send(f, tol, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent,
+          tidx, ccard, scratch_kc, scratch_w, tmp, changes, moved, mark, n_moved, journal, jcount, old_h, old_w):
+    """Re-send factor f and update the cells whose message moved by more than ``tol``; append
+    them to ``moved`` (once each, by ``mark``).  A cell's belief is updated in place, by the
+    ratio of its new message to the old one (a full rebuild where the old one is near zero).
+    Returns (status, n_moved)."""
+    journal_factor(f, mh, mw, G, journal, jcount)
+    kc = bel.shape[1]
+    p = fp[f]
+    kp = fkp[f]
+    W = win_idx.shape[2]
+    for x in range(kc):
+        old_h[x] = mh[f, x]
+    for j in range(W):
+        for a in range(kp):
+            old_w[j, a] = mw[f, j, a]
+    status = update_factor(f, 0.0, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc, head, enext, ef, eslot,
+                           cdec, bel, scratch_kc[0], scratch_kc[1], tmp[0], scratch_w[0], scratch_kc[2],
+                           scratch_w[1], changes)
+    if status != OK:
+        return status, n_moved
+    h = fh[f]
+    kid = fk[f]
+    for j in range(-1, W):
+        if j < 0:
+            k = h
+            d = changes[0]
+        else:
+            k = win_idx[kid, h, j]
+            if k < 0 or k == h:
+                continue
+            d = changes[1 + j]
+        if d <= tol:
+            continue
+        _journal_cell(k, logloc, bel, ent, head, journal, jcount)
+        safe = True
+        tot = 0.0
+        if j < 0:
+            for x in range(kc):
+                if old_h[x] < 1e-150:
+                    safe = False
+                    break
+            if safe:
+                for x in range(kc):
+                    bel[k, x] *= mh[f, x] / old_h[x]
+                    tot += bel[k, x]
+        else:
+            for a in range(kp):
+                if old_w[j, a] < 1e-150:
+                    safe = False
+                    break
+            if safe:
+                for x in range(kc):
+                    a = cdec[p, x]
+                    bel[k, x] *= mw[f, j, a] / old_w[j, a]
+                    tot += bel[k, x]
+        if safe and tot > 1e-250 and np.isfinite(tot):
+            for x in range(kc):
+                bel[k, x] /= tot
+            ent[k] = cluster_entropy(bel[k], tidx, cdec, ccard, tmp[1])
+        else:
+            status = recompute(k, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx, ccard, tmp[1],
+                               scratch_kc[3])
+            if status != OK:
+                return status, n_moved
+        if mark[k] == 0:
+            mark[k] = 1
+            moved[n_moved] = k
+            n_moved += 1
+    return OK, n_moved
+
+
+@njit(cache=True)
+def local_update(seeds, n_seeds, moved, n_moved, mark, spread, tol, n_ck, fh, fk, fp, fkp, G, mh, mw, win_idx,
+                 win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx, ccard, scratch_kc, scratch_w, tmp,
+                 changes, journal, jcount):
+    """The cheap local update of look-ahead trials (planners' rollouts; docs/engine.md).
+
+    The factors that received evidence (``seeds``) are re-sent once; then (with ``spread``)
+    each cell kernel factor (the first ``n_ck`` per cell: ``i * n_cells + c``) hosted at a
+    cell whose belief moved (by more than ``tol``, or because its local factor changed: the
+    first ``n_moved`` entries of ``moved``, rebuilt already) is re-sent once.  Nothing
+    further: the update costs a bounded number of factor updates, and every message it
+    changes is driven by the new evidence (a belief at a fixed point re-sends unchanged
+    messages).  Without ``spread`` the cells that moved are left in ``moved`` for a later
+    spread (a view's readings spread once).  ``mark`` (zeros, one per cell) is left zero.
+    With ``journal[0]`` on, every row is saved before its first change (see
+    :func:`journal_factor`).  Returns (status, number of cells in ``moved``).
+    """
+    n_cells = bel.shape[0]
+    old_h = np.empty(bel.shape[1])
+    old_w = np.empty((win_idx.shape[2], mw.shape[2]))
+    for r in range(n_moved):
+        mark[moved[r]] = 1
+    status = OK
+    for r in range(n_seeds):
+        status, n_moved = _send(seeds[r], tol, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc, head, enext,
+                                ef, eslot, cdec, bel, ent, tidx, ccard, scratch_kc, scratch_w, tmp, changes, moved,
+                                mark, n_moved, journal, jcount, old_h, old_w)
+        if status != OK:
+            break
+    n1 = n_moved
+    if status == OK and spread:
+        for r in range(n1):
+            c = moved[r]
+            for i in range(n_ck):
+                status, n_moved = _send(i * n_cells + c, tol, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc,
+                                        head, enext, ef, eslot, cdec, bel, ent, tidx, ccard, scratch_kc, scratch_w,
+                                        tmp, changes, moved, mark, n_moved, journal, jcount, old_h, old_w)
+                if status != OK:
+                    break
+            if status != OK:
+                break
+    for r in range(n_moved):
+        mark[moved[r]] = 0
+    return status, n1

@@ -1,0 +1,865 @@
+"""Compiled rollouts for MCTS on the general (cluster) engine.
+
+:func:`rollout` plays an action sequence and then random actions until the budget is spent,
+drawing every reading from the belief as updated by the readings before it, as
+:func:`geoplan.planners.mcts.rollout_reward` does in Python on a
+:class:`~knowledge.inference.ClusterBelief` (:func:`geoplan.sensors.observe_belief`): cell
+readings of local sensors and of the cells under a footprint (by the sensor's
+``cell_coverage`` rule), the known instances in view, new instances drawn from the density
+(given any cell variable: the counts are then evidence, folded into the cell like
+:meth:`ClusterBelief.survey` does), each update followed by the engine's residual schedule
+at the trial tolerance.  Everything runs on the engine's own arrays with the engine's own
+kernels (:mod:`knowledge.inference.cluster_kernels`); a journal inside the compiled code
+saves each cell row, factor row and instance row before its first change and puts them
+back at the end, so the belief and the map leave the rollout as they came in.
+
+The reward counts only what the rollout's readings change: the belief starts at its
+converged fixed point and every message update is driven by a new reading (a flat reading
+moves nothing), so no information comes from re-processing old evidence.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from knowledge._jit import njit
+from knowledge.inference import cluster_kernels as CK
+from knowledge.language import CELL
+
+from ..mission import Mission, parse_cell_coverage
+from ..rover import STEPS
+from ..sensors import RoverMap
+
+__all__ = ["ClusterRolloutArrays", "supported", "unsupported_reason", "prepare", "rollout"]
+
+_STEPS = np.array(STEPS, dtype=np.int64)
+#: sensor kinds
+FOOTPRINT, LOCAL = 0, 1
+#: cell readings: local evidence (no kernel) or a kernel factor
+R_LOCAL, R_KERNEL = 0, 1
+#: cell coverage rules
+COV_ANY, COV_CENTRE, COV_FRACTION = 0, 1, 2
+_LOG2E = 1.4426950408889634
+
+
+@dataclass
+class ClusterRolloutArrays:
+    """Everything :func:`rollout` needs besides the belief's own arrays."""
+
+    geometry: tuple   # (rows, cols, subgrid, obstacles, the map's searched sub-cells)
+    actions: tuple    # (turn, advance, sensor, cost) per action
+    sensors: tuple    # (kind, footprint (n, 3), coverage rule, threshold, cell reads (n, m), n cell reads,
+    #                    instance reads (n, m), n instance reads)
+    readings: tuple   # cell readings: (kind, kid, parent, kp, kv, T (n, Kc, KP, Kv))
+    plate: tuple      # (psi, kid, parent, kp, has density, density given, density, channel kv, channels)
+    inst: tuple       # (head (cells,), next, pos (n, 2), lam row (n,)) recognised instances by cell
+    n_inst: int
+    state: tuple      # the belief's arrays (see :func:`belief_arrays`)
+    counts: tuple     # (n_f, n_e, n_lam, cell kernel variables, tol)
+    scratch: tuple
+
+
+def unsupported_reason(mission: Mission, belief) -> str | None:
+    """Why :func:`rollout` cannot play ``mission`` on ``belief`` (None when it can)."""
+    if getattr(belief, "engine", "") != "cluster":
+        return "the belief is not on the general engine"
+    p = belief.plan
+    model = mission.model
+    plates = set()
+    for spec in mission.sensors.values():
+        for r in model.sensors[spec.reads].readings:
+            v = model.variables[r]
+            if v.plate == CELL:
+                if r not in p.cchan and r not in p.ckread:
+                    return f"the reading '{r}' is evidence on a latent cell variable"
+                if spec.kind == "footprint" and parse_cell_coverage(spec.cell_coverage or "fraction>=0.5") is None:
+                    return f"sensor '{spec.name}' has an unknown cell coverage rule"
+            else:
+                if spec.kind != "footprint":
+                    return f"the local sensor '{spec.name}' reads instances"
+                if r not in p.plates[v.plate].chan:
+                    return f"the reading '{r}' is evidence on a latent instance variable"
+                plates.add(v.plate)
+    if len(plates) > 1:
+        return "the sensors read instances of more than one plate"
+    return None
+
+
+def supported(mission: Mission, belief) -> bool:
+    """Whether :func:`rollout` plays ``mission`` exactly like the Python rollout."""
+    return unsupported_reason(mission, belief) is None
+
+
+def belief_arrays(belief) -> tuple:
+    """The belief's arrays the rollout reads and writes (and restores)."""
+    return (belief.logloc, belief.bel, belief.ent, belief.fh, belief.fk, belief.fp, belief.fkp, belief.G,
+            belief.mh, belief.mw, belief.inq, belief.queue, belief.head, belief.enext, belief.ef, belief.eslot)
+
+
+def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> ClusterRolloutArrays:
+    """Arrays of ``mission``, ``belief`` and ``rmap`` for :func:`rollout`; reserves room for
+    ``spare`` new factors and instances (a rollout that would need more stops early)."""
+    why = unsupported_reason(mission, belief)
+    if why is not None:
+        raise ValueError(f"compiled cluster rollouts cannot play this mission: {why}")
+    p = belief.plan
+    model = mission.model
+    names = list(mission.sensors)
+    turn = np.array([a.motion.turn for a in mission.actions], dtype=np.int64)
+    adv = np.array([a.motion.advance for a in mission.actions], dtype=np.int64)
+    sens = np.array([names.index(a.sensor) if a.sensor else -1 for a in mission.actions], dtype=np.int64)
+    acost = np.array([mission.cost(a) for a in mission.actions], dtype=float)
+    # the cell readings of the model, in one table
+    creads = [r for r in list(p.cchan) + list(p.ckread)]
+    kvmax = max([model.variables[r].card for r in creads] + [1])
+    kc, kpmax = p.kc, p.kpmax
+    rkind = np.zeros(max(len(creads), 1), dtype=np.int64)
+    rkid = np.zeros_like(rkind)
+    rpar = np.zeros_like(rkind)
+    rkp = np.ones_like(rkind)
+    rkv = np.ones_like(rkind)
+    rT = np.zeros((max(len(creads), 1), kc, kpmax, kvmax))
+    for i, r in enumerate(creads):
+        rkv[i] = model.variables[r].card
+        if r in p.cchan:
+            rkind[i] = R_LOCAL
+            rT[i, :, 0, : rkv[i]] = p.cchan[r]
+        else:
+            kid, par, kp, T = p.ckread[r]
+            rkind[i], rkid[i], rpar[i], rkp[i] = R_KERNEL, kid, par, kp
+            rT[i, :, :kp, : rkv[i]] = T
+    # the instance plate the sensors read (at most one)
+    plate = None
+    for spec in mission.sensors.values():
+        for r in model.sensors[spec.reads].readings:
+            if model.variables[r].plate != CELL:
+                plate = model.variables[r].plate
+    pp = p.plates[plate] if plate is not None else None
+    ichan_names = list(pp.chan) if pp is not None else []
+    ikvmax = max([model.variables[r].card for r in ichan_names] + [1])
+    ki = pp.ki if pp is not None else 1
+    ichan = np.zeros((max(len(ichan_names), 1), ki, ikvmax))
+    ikv = np.ones(max(len(ichan_names), 1), dtype=np.int64)
+    for i, r in enumerate(ichan_names):
+        assert pp is not None
+        T = pp.chan[r][1]
+        ikv[i] = T.shape[1]
+        ichan[i, :, : T.shape[1]] = T
+    n_s = len(names)
+    kind = np.zeros(n_s, dtype=np.int64)
+    fp = np.zeros((n_s, 3))
+    cov_rule = np.zeros(n_s, dtype=np.int64)
+    cov_x = np.zeros(n_s)
+    scr = -np.ones((n_s, max(len(creads), 1)), dtype=np.int64)
+    nscr = np.zeros(n_s, dtype=np.int64)
+    sir = -np.ones((n_s, max(len(ichan_names), 1)), dtype=np.int64)
+    nsir = np.zeros(n_s, dtype=np.int64)
+    for s, name in enumerate(names):
+        spec = mission.sensors[name]
+        reads = list(model.sensors[spec.reads].readings)
+        cr = [creads.index(r) for r in reads if model.variables[r].plate == CELL]
+        ir = [ichan_names.index(r) for r in reads if model.variables[r].plate != CELL]
+        scr[s, : len(cr)] = cr
+        nscr[s] = len(cr)
+        sir[s, : len(ir)] = ir
+        nsir[s] = len(ir)
+        if spec.kind == "footprint":
+            assert spec.footprint is not None
+            kind[s] = FOOTPRINT
+            fp[s] = (spec.footprint.along, spec.footprint.across, spec.footprint.offset)
+            rule = parse_cell_coverage(spec.cell_coverage or "fraction>=0.5") or ("fraction", 0.5)
+            cov_rule[s] = {"any": COV_ANY, "centre": COV_CENTRE, "fraction": COV_FRACTION}[rule[0]]
+            cov_x[s] = rule[1]
+        else:
+            kind[s] = LOCAL
+    if pp is not None:
+        has_dens = pp.density is not None
+        dens = np.asarray(pp.density if pp.density is not None else [0.0], dtype=float)
+        dgiven = pp.density_given if has_dens and not np.all(dens == dens[0]) else -1
+        plate_t = (pp.psi, int(pp.kid), int(pp.par), int(pp.kp), has_dens, int(dgiven), dens, ikv, ichan)
+    else:
+        plate_t = (np.ones((kc, 1, 1)), int(p.win_idx.shape[0] - 1), -1, 1, False, -1, np.zeros(1), ikv, ichan)
+    obstacles = mission.obstacles if mission.obstacles is not None else np.zeros((mission.rows, mission.cols), bool)
+    n_cells = mission.rows * mission.cols
+    known = [(key, i) for key, i in rmap.known.items() if plate is not None and key[0] == plate]
+    cap_i = len(known) + spare
+    head = -np.ones(n_cells, dtype=np.int64)
+    nxt = -np.ones(cap_i, dtype=np.int64)
+    pos = np.zeros((cap_i, 2), dtype=np.int64)
+    row = np.zeros(cap_i, dtype=np.int64)
+    for k, ((_, sx, sy), i) in enumerate(known):
+        cell = (sy // rmap.subgrid) * mission.cols + sx // rmap.subgrid
+        pos[k] = (sx, sy)
+        row[k] = belief._instances[(plate, (sy // rmap.subgrid, sx // rmap.subgrid))][i]
+        nxt[k] = head[cell]
+        head[cell] = k
+    # room: factors, edges and instance rows for ``spare`` more
+    n_f, n_e = belief.n_f, belief.n_e
+    if n_f + spare > len(belief.fh):
+        belief._grow_factors(n_f + spare)
+    if plate is not None:
+        lam = belief._lam[plate]
+        n_lam = len(belief._inst_f[plate])
+        if n_lam + spare > len(lam):
+            grown = np.zeros((n_lam + spare, lam.shape[1]))
+            grown[: len(lam)] = lam
+            belief._lam[plate] = lam = grown
+        inst_f = np.zeros(n_lam + spare, dtype=np.int64)
+        inst_f[:n_lam] = belief._inst_f[plate]
+    else:
+        lam, n_lam, inst_f = np.zeros((1, 1)), 0, np.zeros(1, dtype=np.int64)
+    cap_f = len(belief.fh)
+    W = p.win_idx.shape[2]
+    state = belief_arrays(belief) + (lam, inst_f)
+    plan = (p.win_idx, p.win_w, p.cdec, p.tidx, p.ccard)
+    kmax = max([kc, kpmax] + [int(x) for x in p.ccard])
+    reach = max([abs(f[2]) + float(np.hypot(f[0], f[1] / 2.0)) for f in fp] + [0.0])
+    span = 2 * int(np.ceil(reach / mission.subgrid)) + 3
+    scratch = (
+        plan,
+        np.zeros((4, kc)), np.zeros((2, W, max(kc, kpmax))), np.zeros((2, kmax)), np.zeros(W + 1),
+        # the journal: cells, old factors, old instance rows
+        np.zeros(n_cells, dtype=np.bool_), np.empty(n_cells, dtype=np.int64),
+        np.empty((n_cells, kc)), np.empty((n_cells, kc)), np.empty(n_cells), np.empty(n_cells, dtype=np.int64),
+        np.zeros(n_f, dtype=np.bool_), np.empty(max(n_f, 1), dtype=np.int64),
+        np.empty((max(n_f, 1), kc)), np.empty((max(n_f, 1), W, kpmax)), np.empty((max(n_f, 1), kc, kpmax)),
+        np.zeros(max(n_lam, 1), dtype=np.bool_), np.empty(max(n_lam, 1), dtype=np.int64),
+        np.empty((max(n_lam, 1), lam.shape[1])),
+        np.empty(rmap.searched.size, dtype=np.int64),               # flipped sub-cells
+        np.empty((cap_i, 2), dtype=np.int64),                       # instance list heads
+        np.empty((min(span * span, n_cells), mission.subgrid ** 2, 2), dtype=np.int64),  # new sub-cells by cell
+        np.empty(cap_f, dtype=np.int64),                            # pending factors
+    )
+    return ClusterRolloutArrays(
+        (mission.rows, mission.cols, mission.subgrid, obstacles, rmap.searched), (turn, adv, sens, acost),
+        (kind, fp, cov_rule, cov_x, scr, nscr, sir, nsir), (rkind, rkid, rpar, rkp, rkv, rT), plate_t,
+        (head, nxt, pos, row), len(known), state,
+        (n_f, n_e, n_lam, len(p.ckern_vars), belief.trial_tol), scratch)
+
+
+def rollout(seq, x, y, h, budget, rng, arr: ClusterRolloutArrays, horizon: int = -1) -> tuple[float, int, int]:
+    """Play ``seq`` then random actions until no affordable action remains (or ``horizon``
+    random actions, when it is not negative); undo everything.
+
+    Returns (information gain in bits, actions played, factors created).  ``arr`` comes from
+    :func:`prepare` for the belief and map as they are now (prepare again after a real
+    reading).
+    """
+    n_f, n_e, n_lam, n_ck, tol = arr.counts
+    return _play(np.ascontiguousarray(seq, dtype=np.int64), int(x), int(y), int(h), float(budget), rng,
+                 arr.geometry, arr.actions, arr.sensors, arr.readings, arr.plate, arr.inst, int(arr.n_inst),
+                 arr.state, int(n_f), int(n_e), int(n_lam), int(n_ck), float(tol), arr.scratch, int(horizon))
+
+
+@njit(cache=True)
+def _draw(p, n, rng) -> int:
+    tot = 0.0
+    for i in range(n):
+        tot += p[i]
+    u = rng.random() * tot
+    acc = 0.0
+    for i in range(n):
+        acc += p[i]
+        if u < acc:
+            return i
+    for i in range(n - 1, -1, -1):
+        if p[i] > 0.0:
+            return i
+    return n - 1
+
+
+@njit(cache=True)
+def _add_factor(host, kid, par, kp, Gsrc, n_f, n_e, st, win_idx) -> int:
+    """A new factor (host, window kid, parent par) with table Gsrc (Kc, kp); returns n_e after."""
+    _, _, _, fh, fk, fp, fkp, G, mh, mw, inq, _, head, enext, ef, eslot, _, _ = st
+    kc = G.shape[1]
+    fh[n_f] = host
+    fk[n_f] = kid
+    fp[n_f] = par
+    fkp[n_f] = kp
+    for x in range(kc):
+        mh[n_f, x] = 1.0 / kc
+        for a in range(G.shape[2]):
+            G[n_f, x, a] = Gsrc[x, a] if a < kp else 0.0
+    for j in range(mw.shape[1]):
+        for a in range(mw.shape[2]):
+            mw[n_f, j, a] = 1.0 / kp
+    inq[n_f] = 0
+    ef[n_e] = n_f
+    eslot[n_e] = -1
+    enext[n_e] = head[host]
+    head[host] = n_e
+    n_e += 1
+    for j in range(win_idx.shape[2]):
+        k = win_idx[kid, host, j]
+        if k >= 0 and k != host:
+            ef[n_e] = n_f
+            eslot[n_e] = j
+            enext[n_e] = head[k]
+            head[k] = n_e
+            n_e += 1
+    return n_e
+
+
+@njit(cache=True)
+def _local(seed, n_seed, cell, st, plan, scr, moved, mark, n_ck, tol, journal, jcount, spread=True, n_given=0):
+    """The engine's local update (cluster_kernels.local_update) from factor ``seed`` (if
+    ``n_seed``) or from ``cell`` whose local factor changed (if ``cell >= 0``: normalised and
+    rebuilt here first), journalled."""
+    logloc, bel, ent, fh, fk, fp, fkp, G, mh, mw, inq, queue, head, enext, ef, eslot, _, _ = st
+    win_idx, win_w, cdec, tidx, ccard = plan
+    skc, sw, tmp, changes = scr
+    n_moved = n_given
+    if cell >= 0:
+        CK.journal_cell(cell, logloc, bel, ent, head, journal, jcount)
+        m = -np.inf
+        for x in range(logloc.shape[1]):
+            if logloc[cell, x] > m:
+                m = logloc[cell, x]
+        if m > -np.inf:
+            for x in range(logloc.shape[1]):
+                logloc[cell, x] -= m
+        status = CK.recompute(cell, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx, ccard, tmp[1],
+                              skc[3])
+        if status != CK.OK:
+            return status, 0
+        moved[0] = cell
+        n_moved = 1
+    queue[0] = seed
+    return CK.local_update(queue, n_seed, moved, n_moved, mark, spread, tol, n_ck, fh, fk, fp, fkp, G, mh, mw, win_idx,
+                           win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx, ccard, skc, sw, tmp, changes,
+                           journal, jcount)
+
+
+@njit(cache=True)
+def _instance_posterior(f, lrow, st, plan, pl, post, cav, q, skc) -> None:
+    """P(instance joint | evidence) of the instance of factor f (ClusterBelief._instance_posterior)."""
+    logloc, bel, ent, fh, fk, fp, fkp, G, mh, mw, inq, _, head, enext, ef, eslot, lam, _ = st
+    win_idx, win_w, cdec, tidx, ccard = plan
+    psi, kid, par, kp = pl[0], pl[1], pl[2], pl[3]
+    kc = bel.shape[1]
+    ki = psi.shape[2]
+    hst = fh[f]
+    tot = 0.0
+    for x in range(kc):
+        v = bel[hst, x] / mh[f, x] if mh[f, x] > 0.0 else 0.0
+        cav[x] = v
+        tot += v
+    if not tot > 0.0:
+        tot = CK._product(hst, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, cav)
+    for x in range(kc):
+        cav[x] /= tot
+    for i in range(ki):
+        post[i] = 0.0
+    if par < 0:
+        for x in range(kc):
+            for i in range(ki):
+                post[i] += cav[x] * psi[x, 0, i]
+    else:
+        for j in range(win_idx.shape[2]):
+            k = win_idx[kid, hst, j]
+            if k < 0:
+                continue
+            w = win_w[kid, hst, j]
+            if k == hst:
+                for x in range(kc):
+                    a = cdec[par, x]
+                    for i in range(ki):
+                        post[i] += w * cav[x] * psi[x, a, i]
+            else:
+                for a in range(kp):
+                    q[a] = 0.0
+                for x in range(kc):
+                    q[cdec[par, x]] += bel[k, x]
+                qt = 0.0
+                for a in range(kp):
+                    if mw[f, j, a] > 0.0:
+                        q[a] /= mw[f, j, a]
+                    qt += q[a]
+                for a in range(kp):
+                    q[a] /= qt
+                for x in range(kc):
+                    for a in range(kp):
+                        wq = w * cav[x] * q[a]
+                        for i in range(ki):
+                            post[i] += wq * psi[x, a, i]
+    m = -np.inf
+    for i in range(ki):
+        if lam[lrow, i] > m:
+            m = lam[lrow, i]
+    tot = 0.0
+    for i in range(ki):
+        post[i] *= math.exp(lam[lrow, i] - m)
+        tot += post[i]
+    for i in range(ki):
+        post[i] /= tot
+
+
+
+@njit(cache=True)
+def _sort_by(keys, idx, n) -> None:
+    """Insertion sort of idx[:n] by keys[idx] (small n)."""
+    for i in range(1, n):
+        v = idx[i]
+        j = i - 1
+        while j >= 0 and keys[idx[j]] > keys[v]:
+            idx[j + 1] = idx[j]
+            j -= 1
+        idx[j + 1] = v
+
+
+@njit(cache=True)
+def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, inst, n_inst, st, n_f, n_e,
+          n_lam, n_ck, tol, scratch, horizon):
+    """The compiled :func:`rollout` (all arguments given, with fixed types)."""
+    logloc, bel, ent, fh, fk, fp, fkp, G, mh, mw, inq, _, head, enext, ef, eslot, lam, inst_f = st
+    rows, cols, sub, obstacles, searched = geometry
+    turn, adv, sens, acost = actions
+    kind, fpr, cov_rule, cov_x, scr_ids, nscr, sir, nsir = sensors
+    rkind, rkid, rpar, rkp, rkv, rT = readings
+    psi, pkid, ppar, pkp, has_dens, dgiven, dens, ikv, ichan = pl
+    ihead, inxt, ipos, irow = inst
+    (plan, skc, sw, tmp, changes, jc, jc_ids, j_log, j_bel, j_ent, j_head, jf, jf_ids, j_mh, j_mw, j_G,
+     jl, jl_ids, j_lam, flips, heads, bucket, queue) = scratch
+    win_idx, win_w, cdec, tidx, ccard = plan
+    scr = (skc, sw, tmp, changes)
+    jr = (True, jc, jc_ids, j_log, j_bel, j_ent, j_head, jf, jf_ids, j_mh, j_mw, j_G)
+    moved = np.zeros(rows * cols, dtype=np.int64)
+    mark = np.zeros(rows * cols, dtype=np.int64)
+    vmoved = np.zeros(rows * cols, dtype=np.int64)
+    vmark = np.zeros(rows * cols, dtype=np.int64)
+    kc = bel.shape[1]
+    ki = psi.shape[2]
+    n_cells = rows * cols
+    n_old_l = n_lam
+    n0_f = n_f
+    counts = np.zeros(2, dtype=np.int64)   # journal lengths: cells, factors
+    n_jl = 0
+    n_flip = 0
+    n_h = 0
+    room_f = fh.shape[0]
+    room_e = ef.shape[0]
+    room_l = lam.shape[0]
+    room_i = inxt.shape[0]
+    W = win_idx.shape[2]
+    most = 1  # the most factors (and instances) one action can add
+    for q in range(fpr.shape[0]):
+        most = max(most, int(math.ceil((fpr[q, 0] + 2.0) * (fpr[q, 1] + 2.0))))
+    most += n_cells * rkind.shape[0]
+    avail = np.empty(turn.shape[0], dtype=np.int64)
+    chosen = np.empty(sub * sub, dtype=np.int64)
+    newc = np.zeros(n_cells, dtype=np.int64)
+    incount = np.zeros(n_cells, dtype=np.int64)
+    centre = np.zeros(n_cells, dtype=np.bool_)
+    kcount = np.zeros(n_cells, dtype=np.int64)
+    slot = -np.ones(n_cells, dtype=np.int64)
+    tc = np.empty(n_cells, dtype=np.int64)
+    order = np.empty(n_cells, dtype=np.int64)
+    rcells = np.empty(n_cells, dtype=np.int64)
+    members = np.empty(room_i, dtype=np.int64)     # instance rows read in this view, in order
+    post = np.zeros(ki)
+    cav = np.zeros(kc)
+    qv = np.zeros(max(pkp, 1))
+    col = np.zeros(kc)
+    Gk = np.zeros((kc, G.shape[2]))
+    Gi = np.zeros((kc, pkp))
+    Gflat = np.zeros((kc, pkp))
+    for xx in range(kc):
+        for aa in range(pkp):
+            for ii in range(ki):
+                Gflat[xx, aa] += psi[xx, aa, ii]
+    term = np.zeros(kc)
+    wbuf = np.zeros(W)
+    pbuf = np.zeros(max(kc, G.shape[2]))
+    steps = 0
+    k = 0
+    status = CK.OK
+    mid = sub // 2
+    eps = 1e-9
+    while status == CK.OK:
+        # stop early rather than overrun the reserved room
+        if n_f + most + 1 > room_f or n_e + (most + 1) * (W + 1) > room_e or n_lam + most + 1 > room_l \
+                or n_inst + most + 1 > room_i:
+            break
+        # -- the next action ----------------------------------------------------------
+        if k < seq.shape[0]:
+            a = seq[k]
+        elif horizon >= 0 and k - seq.shape[0] >= horizon:
+            break
+        else:
+            n_av = 0
+            for b in range(turn.shape[0]):
+                if acost[b] > budget + 1e-12:
+                    continue
+                hh = (h + turn[b]) % 8
+                ok = True
+                for stp in range(1, adv[b] + 1):
+                    xx = x + stp * _STEPS[hh, 0]
+                    yy = y + stp * _STEPS[hh, 1]
+                    if xx < 0 or yy < 0 or xx >= cols or yy >= rows or obstacles[yy, xx]:
+                        ok = False
+                        break
+                if ok:
+                    avail[n_av] = b
+                    n_av += 1
+            if n_av == 0:
+                break
+            a = avail[int(rng.random() * n_av)]
+        k += 1
+        h = (h + turn[a]) % 8
+        x += adv[a] * _STEPS[h, 0]
+        y += adv[a] * _STEPS[h, 1]
+        budget -= acost[a]
+        steps += 1
+        s = sens[a]
+        if s < 0:
+            continue
+        # -- the footprint: touched cells, sub-cells in view, new sub-cells by cell -----
+        n_tc = 0
+        cx = cy = ux = uy = vx = vy = a0 = a1 = hw = 0.0
+        if kind[s] == FOOTPRINT:
+            along, across, off = fpr[s, 0], fpr[s, 1], fpr[s, 2]
+            cx = (x + 0.5) * sub
+            cy = (y + 0.5) * sub
+            ux = float(_STEPS[h, 0])
+            uy = float(_STEPS[h, 1])
+            nrm = math.sqrt(ux * ux + uy * uy)
+            ux /= nrm
+            uy /= nrm
+            vx, vy = -uy, ux
+            a0, a1, hw = off, off + along, across / 2.0
+            xs0 = cx + a0 * ux - hw * vx
+            xs1 = cx + a1 * ux - hw * vx
+            xs2 = cx + a1 * ux + hw * vx
+            xs3 = cx + a0 * ux + hw * vx
+            ys0 = cy + a0 * uy - hw * vy
+            ys1 = cy + a1 * uy - hw * vy
+            ys2 = cy + a1 * uy + hw * vy
+            ys3 = cy + a0 * uy + hw * vy
+            lo_x = max(int(math.floor(min(min(xs0, xs1), min(xs2, xs3)))), 0)
+            hi_x = min(int(math.ceil(max(max(xs0, xs1), max(xs2, xs3)))), cols * sub)
+            lo_y = max(int(math.floor(min(min(ys0, ys1), min(ys2, ys3)))), 0)
+            hi_y = min(int(math.ceil(max(max(ys0, ys1), max(ys2, ys3)))), rows * sub)
+            for sy in range(lo_y, hi_y):
+                ry = sy // sub
+                dy = sy + 0.5 - cy
+                for cc in range(lo_x // sub, (hi_x - 1) // sub + 1):
+                    ci = ry * cols + cc
+                    for sx in range(max(lo_x, cc * sub), min(hi_x, (cc + 1) * sub)):
+                        dx = sx + 0.5 - cx
+                        aa = dx * ux + dy * uy
+                        bb = dx * vx + dy * vy
+                        if aa >= a0 - eps and aa <= a1 + eps and abs(bb) <= hw + eps:
+                            q = slot[ci]
+                            if q < 0:
+                                q = n_tc
+                                slot[ci] = q
+                                tc[q] = ci
+                                newc[q] = 0
+                                incount[q] = 0
+                                centre[q] = False
+                                n_tc += 1
+                            incount[q] += 1
+                            if sx % sub == mid and sy % sub == mid:
+                                centre[q] = True
+                            if not searched[sy, sx]:
+                                searched[sy, sx] = True
+                                flips[n_flip] = sy * (cols * sub) + sx
+                                n_flip += 1
+                                bucket[q, newc[q], 0] = sx
+                                bucket[q, newc[q], 1] = sy
+                                newc[q] += 1
+            for q in range(n_tc):
+                order[q] = q
+                slot[tc[q]] = -1
+            _sort_by(tc, order, n_tc)
+        # -- cell readings: the rover's cell, or the cells the footprint reads -------------
+        n_rc = 0
+        if nscr[s] > 0:
+            if kind[s] == LOCAL:
+                rcells[0] = y * cols + x
+                n_rc = 1
+            else:
+                need = 1.0
+                if cov_rule[s] == COV_FRACTION:
+                    need = cov_x[s] * sub * sub - 1e-9
+                for r in range(n_tc):
+                    q = order[r]
+                    if (cov_rule[s] == COV_CENTRE and centre[q]) or (cov_rule[s] != COV_CENTRE
+                                                                     and incount[q] >= need):
+                        rcells[n_rc] = tc[q]
+                        n_rc += 1
+        for r in range(n_rc):
+            ci = rcells[r]
+            for m_ in range(nscr[s]):
+                if status != CK.OK:
+                    break
+                rd = scr_ids[s, m_]
+                kv = rkv[rd]
+                # draw the reading from the predictive (ClusterBelief.sample_readings)
+                xs = _draw(bel[ci], kc, rng)
+                if rkind[rd] == R_LOCAL:
+                    v = _draw(rT[rd, xs, 0], kv, rng)
+                else:
+                    kid = rkid[rd]
+                    par = rpar[rd]
+                    nw = 0
+                    for j in range(W):
+                        if win_idx[kid, ci, j] >= 0:
+                            wbuf[nw] = win_w[kid, ci, j]
+                            nw += 1
+                    j = _draw(wbuf, nw, rng)
+                    kk = win_idx[kid, ci, j]
+                    if kk == ci:
+                        pv = cdec[par, xs]
+                    else:
+                        for aa in range(rkp[rd]):
+                            pbuf[aa] = 0.0
+                        for xx in range(kc):
+                            pbuf[cdec[par, xx]] += bel[kk, xx]
+                        pv = _draw(pbuf, rkp[rd], rng)
+                    v = _draw(rT[rd, xs, pv], kv, rng)
+                # fold it in (ClusterBelief._fold)
+                n_q = 0
+                if rkind[rd] == R_LOCAL:
+                    mx = 0.0
+                    flat = True
+                    for xx in range(kc):
+                        col[xx] = rT[rd, xx, 0, v]
+                        if col[xx] > mx:
+                            mx = col[xx]
+                        if col[xx] != col[0]:
+                            flat = False
+                    if flat:
+                        continue
+                    CK.journal_cell(ci, logloc, bel, ent, head, jr, counts)
+                    for xx in range(kc):
+                        logloc[ci, xx] += math.log(col[xx] / mx) if col[xx] > 0.0 else -np.inf
+                    status, _ = _local(0, 0, ci, st, plan, scr, moved, mark, n_ck, tol, jr, counts)
+                else:
+                    kp = rkp[rd]
+                    flat = True
+                    for xx in range(kc):
+                        for aa in range(kp):
+                            Gk[xx, aa] = rT[rd, xx, aa, v]
+                            if Gk[xx, aa] != Gk[0, 0]:
+                                flat = False
+                    if flat:
+                        continue
+                    kid = rkid[rd]
+                    CK.journal_cell(ci, logloc, bel, ent, head, jr, counts)
+                    for j in range(W):
+                        kk = win_idx[kid, ci, j]
+                        if kk >= 0:
+                            CK.journal_cell(kk, logloc, bel, ent, head, jr, counts)
+                    n_e = _add_factor(ci, kid, rpar[rd], kp, Gk, n_f, n_e, st, win_idx)
+                    n_f += 1
+                    status, _ = _local(n_f - 1, 1, -1, st, plan, scr, moved, mark, n_ck, tol, jr, counts)
+        if status != CK.OK:
+            break
+        # -- instances: the known ones in view, then new ones drawn from the density -------
+        if kind[s] != FOOTPRINT or nsir[s] == 0 or n_tc == 0:
+            continue
+        n_m = 0
+        for r in range(n_tc):
+            ci = tc[order[r]]
+            e = ihead[ci]
+            while e >= 0:
+                dx = ipos[e, 0] + 0.5 - cx
+                dy = ipos[e, 1] + 0.5 - cy
+                aa = dx * ux + dy * uy
+                bb = dx * vx + dy * vy
+                if aa >= a0 - eps and aa <= a1 + eps and abs(bb) <= hw + eps:
+                    members[n_m] = irow[e]
+                    n_m += 1
+                e = inxt[e]
+        # how many new instances each cell's new sub-cells hold (sample_instance_counts)
+        for r in range(n_tc):
+            q = order[r]
+            kcount[q] = 0
+            if has_dens and newc[q] > 0:
+                if dgiven < 0:
+                    pr = dens[0]
+                else:
+                    pr = dens[cdec[dgiven, _draw(bel[tc[q]], kc, rng)]]
+                kcount[q] = rng.binomial(newc[q], pr) if pr > 0.0 else 0
+        for r in range(n_tc):
+            q = order[r]
+            n = newc[q]
+            if n == 0:
+                continue
+            ci = tc[q]
+            # k distinct sub-cells of the n new ones (Floyd's sampling), read in order
+            kk = min(kcount[q], n)
+            n_ch = 0
+            for jj in range(n - kk, n):
+                pick = int(rng.random() * (jj + 1))
+                dup = False
+                for e2 in range(n_ch):
+                    if chosen[e2] == pick:
+                        dup = True
+                        break
+                chosen[n_ch] = jj if dup else pick
+                n_ch += 1
+            for i1 in range(1, n_ch):
+                v1 = chosen[i1]
+                j1 = i1 - 1
+                while j1 >= 0 and chosen[j1] > v1:
+                    chosen[j1 + 1] = chosen[j1]
+                    j1 -= 1
+                chosen[j1 + 1] = v1
+            if n_ch > 0:
+                CK.journal_cell(ci, logloc, bel, ent, head, jr, counts)
+                for j in range(W):
+                    kw = win_idx[pkid, ci, j]
+                    if kw >= 0:
+                        CK.journal_cell(kw, logloc, bel, ent, head, jr, counts)
+            for e2 in range(n_ch):
+                # a new instance: a row of lambda, a factor without evidence (flat messages)
+                lr = n_lam
+                n_lam += 1
+                for ii in range(ki):
+                    lam[lr, ii] = 0.0
+                inst_f[lr] = n_f
+                n_e = _add_factor(ci, pkid, ppar, pkp, Gflat, n_f, n_e, st, win_idx)
+                n_f += 1
+                e = n_inst
+                n_inst += 1
+                ipos[e, 0] = bucket[q, chosen[e2], 0]
+                ipos[e, 1] = bucket[q, chosen[e2], 1]
+                irow[e] = lr
+                heads[n_h, 0] = ci
+                heads[n_h, 1] = ihead[ci]
+                n_h += 1
+                inxt[e] = ihead[ci]
+                ihead[ci] = e
+                members[n_m] = lr
+                n_m += 1
+            # the survey: with a density given a cell variable the counts are evidence
+            if dgiven >= 0:
+                mx = -np.inf
+                for xx in range(kc):
+                    rho = dens[cdec[dgiven, xx]]
+                    t = 0.0
+                    if kk > 0:
+                        t += kk * math.log(rho) if rho > 0.0 else -np.inf
+                    if n - kk > 0:
+                        t += (n - kk) * math.log1p(-rho) if rho < 1.0 else -np.inf
+                    term[xx] = t
+                    if t > mx:
+                        mx = t
+                flat = True
+                for xx in range(kc):
+                    if term[xx] != term[0]:
+                        flat = False
+                if not flat and mx > -np.inf:
+                    CK.journal_cell(ci, logloc, bel, ent, head, jr, counts)
+                    for xx in range(kc):
+                        logloc[ci, xx] += term[xx] - mx
+                    status, _ = _local(0, 0, ci, st, plan, scr, moved, mark, n_ck, tol, jr, counts)
+                    if status != CK.OK:
+                        break
+        if status != CK.OK:
+            break
+        # the readings of every instance in view, drawn and folded in one by one
+        n_v = 0
+        for r in range(n_m):
+            lr = members[r]
+            f = inst_f[lr]
+            _instance_posterior(f, lr, st, plan, pl, post, cav, qv, skc)
+            si = _draw(post, ki, rng)
+            if lr < n_old_l and not jl[lr]:
+                jl[lr] = True
+                jl_ids[n_jl] = lr
+                n_jl += 1
+                for ii in range(ki):
+                    j_lam[lr, ii] = lam[lr, ii]
+            changed = False
+            for m_ in range(nsir[s]):
+                c_ = sir[s, m_]
+                v = _draw(ichan[c_, si], ikv[c_], rng)
+                mx = 0.0
+                flat = True
+                for ii in range(ki):
+                    if ichan[c_, ii, v] > mx:
+                        mx = ichan[c_, ii, v]
+                    if ichan[c_, ii, v] != ichan[c_, 0, v]:
+                        flat = False
+                if flat:
+                    continue
+                changed = True
+                for ii in range(ki):
+                    lam[lr, ii] += math.log(ichan[c_, ii, v] / mx) if ichan[c_, ii, v] > 0.0 else -np.inf
+            if not changed:
+                continue
+            mx = -np.inf
+            for ii in range(ki):
+                if lam[lr, ii] > mx:
+                    mx = lam[lr, ii]
+            if mx == -np.inf:
+                status = CK.IMPOSSIBLE
+                break
+            for ii in range(ki):
+                lam[lr, ii] -= mx
+            CK.instance_table(psi, lam[lr], Gi)
+            gm = 0.0
+            for xx in range(kc):
+                for aa in range(pkp):
+                    if Gi[xx, aa] > gm:
+                        gm = Gi[xx, aa]
+            CK.journal_factor(f, mh, mw, G, jr, counts)
+            for xx in range(kc):
+                for aa in range(pkp):
+                    G[f, xx, aa] = Gi[xx, aa] / gm
+            status, n1 = _local(f, 1, -1, st, plan, scr, moved, mark, n_ck, tol, jr, counts, False)
+            if status != CK.OK:
+                break
+            for r1 in range(n1):
+                c1 = moved[r1]
+                if vmark[c1] == 0:
+                    vmark[c1] = 1
+                    vmoved[n_v] = c1
+                    n_v += 1
+        # the view's readings spread along the kernels once (ClusterBelief.sample_and_update)
+        for r1 in range(n_v):
+            moved[r1] = vmoved[r1]
+            vmark[vmoved[r1]] = 0
+        if status == CK.OK and n_v > 0:
+            status, _ = _local(0, 0, -1, st, plan, scr, moved, mark, n_ck, tol, jr, counts, True, n_v)
+    # -- the gain, then undo ------------------------------------------------------------
+    gain = 0.0
+    for r in range(counts[0]):
+        c = jc_ids[r]
+        gain += j_ent[c] - ent[c]
+    for r in range(counts[0]):
+        c = jc_ids[r]
+        for xx in range(kc):
+            logloc[c, xx] = j_log[c, xx]
+            bel[c, xx] = j_bel[c, xx]
+        ent[c] = j_ent[c]
+        head[c] = j_head[c]
+        jc[c] = False
+    for r in range(counts[1]):
+        f = jf_ids[r]
+        for xx in range(kc):
+            mh[f, xx] = j_mh[f, xx]
+            for aa in range(G.shape[2]):
+                G[f, xx, aa] = j_G[f, xx, aa]
+        for j in range(W):
+            for aa in range(mw.shape[2]):
+                mw[f, j, aa] = j_mw[f, j, aa]
+        jf[f] = False
+    for r in range(n_jl):
+        lr = jl_ids[r]
+        for ii in range(ki):
+            lam[lr, ii] = j_lam[lr, ii]
+        jl[lr] = False
+    flat_s = searched.reshape(-1)
+    for r in range(n_flip):
+        flat_s[flips[r]] = False
+    for r in range(n_h - 1, -1, -1):
+        ihead[heads[r, 0]] = heads[r, 1]
+    return gain, steps, n_f - n0_f
