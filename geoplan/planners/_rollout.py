@@ -2,8 +2,9 @@
 
 One call plays the given actions and then random ones until the budget is spent, drawing
 every reading from the belief as updated by the readings before it (docs/model.md section 12),
-as :func:`geoplan.planners.mcts.rollout_reward` does in Python (for densities that do not
-depend on the target, see :func:`supported`), and undoes every change before returning.  The belief's arrays travel as the kernels' tuples ``S, P, W``
+as :func:`geoplan.planners.mcts.rollout_reward` does in Python (a density given the target
+makes each cell's count of new instances evidence, folded in as :meth:`Belief.survey` does),
+and undoes every change before returning.  The belief's arrays travel as the kernels' tuples ``S, P, W``
 (:mod:`knowledge.inference.kernels`); the rest are plain arrays prepared by
 :class:`RolloutArrays`.
 """
@@ -203,6 +204,12 @@ def _play(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, acti
     n_u = 0
     n0_copies, n0_inst = n_copies, n_inst
     dirty = np.zeros(n_cells, dtype=np.bool_)
+    # the survey evidence of a density given the target (update_core writes ``ent``: saved)
+    ent_dirty = np.zeros(n_cells, dtype=np.bool_)
+    ent_sv = np.zeros(n_cells)
+    s_lik = np.zeros(prior.shape[0])
+    s_one = np.ones(prior.shape[0])
+    s_tmp = np.zeros(prior.shape[0])
     none = np.zeros(0, dtype=np.int64)
     none_l = np.zeros((0, lam.shape[2]))
     root_node = np.zeros(1, dtype=np.int64)  # a bare reading reads the unit's root
@@ -448,6 +455,32 @@ def _play(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, acti
                                     break
                             pr = dens[l]
                         kc[q] = rng.binomial(n, pr) if pr > 0.0 else 0
+                        if not const:
+                            # a density given the target: the counts are evidence on it,
+                            # p_l^k (1 - p_l)^(n - k), as Belief.survey folds them in
+                            kq = kc[q]
+                            mx = -np.inf
+                            for ll in range(Kc):
+                                tl = 0.0
+                                if kq > 0:
+                                    tl += kq * math.log(dens[ll]) if dens[ll] > 0.0 else -np.inf
+                                if n - kq > 0:
+                                    tl += (n - kq) * math.log1p(-dens[ll]) if dens[ll] < 1.0 else -np.inf
+                                s_lik[ll] = tl
+                                if tl > mx:
+                                    mx = tl
+                            for ll in range(Kc):
+                                s_lik[ll] = math.exp(s_lik[ll] - mx)
+                            if not dirty[ci]:
+                                dirty[ci] = True
+                                for ll in range(Kc):
+                                    ev0[ci, ll] = ev[ci, ll]
+                                    zc0[ci, ll] = zc[ci, ll]
+                                    marg0[ci, ll] = marg[ci, ll]
+                            if not ent_dirty[ci]:
+                                ent_dirty[ci] = True
+                                ent_sv[ci] = ent[ci]
+                            K.update_core(ci, s_lik, s_one, ev, zc, marg, ent, prior, s_tmp)
                     else:
                         kc[q] = 0
             phase += 1
@@ -460,7 +493,9 @@ def _play(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, acti
                 pl = marg[i, l]
                 if pl > 0.0:
                     hn -= pl * math.log(pl)
-            gain += ent[i] - hn * 1.4426950408889634
+            gain += (ent_sv[i] if ent_dirty[i] else ent[i]) - hn * 1.4426950408889634
+            if ent_dirty[i]:
+                ent[i] = ent_sv[i]
     created = n_copies - n0_copies
     for i in range(n_cells):
         if dirty[i]:

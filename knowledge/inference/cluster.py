@@ -278,14 +278,15 @@ class ClusterBelief(GridViews):
             if not pend and not moved:
                 return K.OK, 0
             self._moved_buf[: len(moved)] = moved
-            spread = self._view is None
+            view = self._view
+            spread = view is None
             status, n_moved = K.local_update(
                 np.array(pend, dtype=np.int64), len(pend), self._moved_buf, len(moved), self._mark, spread, tol,
                 len(p.ckern_vars), self.fh, self.fk, self.fp, self.fkp, self.G, self.mh, self.mw, p.win_idx, p.win_w,
                 self.logloc, self.head, self.enext, self.ef, self.eslot, p.cdec, self.bel, self.ent, p.tidx, p.ccard,
                 self._skc, self._sw, self._tmp, self._changes, self._nojournal, self._jcount)
-            if not spread:  # a view's readings: spread once at its end (sample_and_update)
-                self._view.extend(int(c) for c in self._moved_buf[:n_moved])
+            if view is not None:  # a view's readings: spread once at its end (sample_and_update)
+                view.extend(int(c) for c in self._moved_buf[:n_moved])
             return int(status), 0
         if not pend:
             return K.OK, 0
