@@ -210,7 +210,7 @@ def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> Clu
         inst_f = np.zeros(n_lam + spare, dtype=np.int64)
         inst_f[:n_lam] = belief._inst_f[plate]
     else:
-        lam, n_lam, inst_f = np.zeros((1, 1)), 0, np.zeros(1, dtype=np.int64)
+        lam, n_lam, inst_f = np.zeros((spare + 1, 1)), 0, np.zeros(spare + 1, dtype=np.int64)
     cap_f = len(belief.fh)
     W = p.win_idx.shape[2]
     state = belief_arrays(belief) + (lam, inst_f)
