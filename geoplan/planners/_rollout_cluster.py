@@ -54,7 +54,8 @@ class ClusterRolloutArrays:
     sensors: tuple    # (kind, footprint (n, 3), coverage rule, threshold, cell reads (n, m), n cell reads,
     #                    instance reads (n, m), n instance reads)
     readings: tuple   # cell readings: (kind, kid, parent, kp, kv, T (n, Kc, KP, Kv))
-    plate: tuple      # (psi, kid, parent, kp, has density, density given, density, channel kv, channels)
+    plate: tuple      # (psi, kid, parent, kp, has density, density given, density, channel kv, channels,
+    #                    log channels (n, Kv, Ki), flat channel columns (n, Kv))
     inst: tuple       # (head (cells,), next, pos (n, 2), lam row (n,)) recognised instances by cell
     n_inst: int
     state: tuple      # the belief's arrays (see :func:`belief_arrays`)
@@ -175,13 +176,23 @@ def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> Clu
             cov_x[s] = rule[1]
         else:
             kind[s] = LOCAL
+    # log P(v | i) / max_i P(v | i) by reading and value, and which columns are flat
+    ilog = np.full((ichan.shape[0], ikvmax, ki), -np.inf)
+    iflat = np.ones((ichan.shape[0], ikvmax), dtype=np.bool_)
+    for c in range(len(ichan_names)):
+        for v in range(int(ikv[c])):
+            colv = ichan[c, :, v]
+            iflat[c, v] = bool(np.all(colv == colv[0]))
+            with np.errstate(divide="ignore"):
+                ilog[c, v] = np.log(colv / colv.max())
     if pp is not None:
         has_dens = pp.density is not None
         dens = np.asarray(pp.density if pp.density is not None else [0.0], dtype=float)
         dgiven = pp.density_given if has_dens and not np.all(dens == dens[0]) else -1
-        plate_t = (pp.psi, int(pp.kid), int(pp.par), int(pp.kp), has_dens, int(dgiven), dens, ikv, ichan)
+        plate_t = (pp.psi, int(pp.kid), int(pp.par), int(pp.kp), has_dens, int(dgiven), dens, ikv, ichan, ilog, iflat)
     else:
-        plate_t = (np.ones((kc, 1, 1)), int(p.win_idx.shape[0] - 1), -1, 1, False, -1, np.zeros(1), ikv, ichan)
+        plate_t = (np.ones((kc, 1, 1)), int(p.win_idx.shape[0] - 1), -1, 1, False, -1, np.zeros(1), ikv, ichan, ilog,
+                   iflat)
     obstacles = mission.obstacles if mission.obstacles is not None else np.zeros((mission.rows, mission.cols), bool)
     n_cells = mission.rows * mission.cols
     known = [(key, i) for key, i in rmap.known.items() if plate is not None and key[0] == plate]
@@ -420,7 +431,7 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
     turn, adv, sens, acost = actions
     kind, fpr, cov_rule, cov_x, scr_ids, nscr, sir, nsir = sensors
     rkind, rkid, rpar, rkp, rkv, rT = readings
-    psi, pkid, ppar, pkp, has_dens, dgiven, dens, ikv, ichan = pl
+    psi, pkid, ppar, pkp, has_dens, dgiven, dens, ikv, ichan, ilog, iflat = pl
     ihead, inxt, ipos, irow = inst
     (plan, skc, sw, tmp, changes, jc, jc_ids, j_log, j_bel, j_ent, j_head, jf, jf_ids, j_mh, j_mw, j_G,
      jl, jl_ids, j_lam, flips, heads, bucket, queue) = scratch
@@ -781,18 +792,11 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
             for m_ in range(nsir[s]):
                 c_ = sir[s, m_]
                 v = _draw(ichan[c_, si], ikv[c_], rng)
-                mx = 0.0
-                flat = True
-                for ii in range(ki):
-                    if ichan[c_, ii, v] > mx:
-                        mx = ichan[c_, ii, v]
-                    if ichan[c_, ii, v] != ichan[c_, 0, v]:
-                        flat = False
-                if flat:
+                if iflat[c_, v]:
                     continue
                 changed = True
                 for ii in range(ki):
-                    lam[lr, ii] += math.log(ichan[c_, ii, v] / mx) if ichan[c_, ii, v] > 0.0 else -np.inf
+                    lam[lr, ii] += ilog[c_, v, ii]
             if not changed:
                 continue
             mx = -np.inf
@@ -833,7 +837,7 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
     gain = 0.0
     for r in range(counts[0]):
         c = jc_ids[r]
-        gain += j_ent[c] - ent[c]
+        gain += j_ent[c] - CK.cluster_entropy(bel[c], tidx, cdec, ccard, tmp[1])
     for r in range(counts[0]):
         c = jc_ids[r]
         for xx in range(kc):

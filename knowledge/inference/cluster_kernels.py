@@ -431,7 +431,8 @@ def _send(f, tol, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc, head, enex
         if safe and tot > 1e-250 and np.isfinite(tot):
             for x in range(kc):
                 bel[k, x] /= tot
-            ent[k] = cluster_entropy(bel[k], tidx, cdec, ccard, tmp[1])
+            if not journal[0]:  # with the journal on the caller takes the entropies at the end
+                ent[k] = cluster_entropy(bel[k], tidx, cdec, ccard, tmp[1])
         else:
             status = recompute(k, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx, ccard, tmp[1],
                                scratch_kc[3])
@@ -459,7 +460,9 @@ def local_update(seeds, n_seeds, moved, n_moved, mark, spread, tol, n_ck, fh, fk
     messages).  Without ``spread`` the cells that moved are left in ``moved`` for a later
     spread (a view's readings spread once).  ``mark`` (zeros, one per cell) is left zero.
     With ``journal[0]`` on, every row is saved before its first change (see
-    :func:`journal_factor`).  Returns (status, number of cells in ``moved``).
+    :func:`journal_factor`) and ``ent`` is not kept up to date (the caller computes the
+    entropies of the journalled cells when it needs them).  Returns (status, number of
+    cells in ``moved``).
     """
     n_cells = bel.shape[0]
     old_h = np.empty(bel.shape[1])
