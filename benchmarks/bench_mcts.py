@@ -29,6 +29,7 @@ import tempfile
 import time
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -54,7 +55,7 @@ def rates(mission, iterations: int, seeds: int, compiled: bool = True) -> tuple[
                                                                              mission.subgrid))
         if seed == 0:  # compile (or load the cache) outside the timing
             make_planner("mcts", mission, np.random.default_rng(0), iterations=3, compiled=compiled).plan(state)
-        planner = make_planner("mcts", mission, rngs["planner"], iterations=iterations, compiled=compiled)
+        planner: Any = make_planner("mcts", mission, rngs["planner"], iterations=iterations, compiled=compiled)
         t, c = time.perf_counter(), time.process_time()
         planner.plan(state)
         w, p = time.perf_counter() - t, time.process_time() - c
