@@ -231,7 +231,7 @@ def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> Clu
     span = 2 * int(np.ceil(reach / mission.subgrid)) + 3
     scratch = (
         plan,
-        np.zeros((4, kc)), np.zeros((2, W, max(kc, kpmax))), np.zeros((2, kmax)), np.zeros(W + 1),
+        np.zeros((5, kc)), np.zeros((3, W, max(kc, kpmax))), np.zeros((2, kmax)), np.zeros(W + 1),
         # the journal: cells, old factors, old instance rows
         np.zeros(n_cells, dtype=np.bool_), np.empty(n_cells, dtype=np.int64),
         np.empty((n_cells, kc)), np.empty((n_cells, kc)), np.empty(n_cells), np.empty(n_cells, dtype=np.int64),

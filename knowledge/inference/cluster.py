@@ -169,8 +169,8 @@ class ClusterBelief(GridViews):
         p = self.plan
         kc, W = p.kc, p.win_idx.shape[2]
         kmax = max([kc, p.kpmax] + [int(x) for x in p.ccard])
-        self._skc = np.zeros((4, kc))
-        self._sw = np.zeros((2, W, max(kc, p.kpmax)))
+        self._skc = np.zeros((5, kc))  # rows 0-3: update_factor and recompute; 4: local_update
+        self._sw = np.zeros((3, W, max(kc, p.kpmax)))
         self._tmp = np.zeros((2, kmax))
         self._changes = np.zeros(W + 1)
         n = p.n_cells

@@ -198,9 +198,15 @@ def update_factor(f, damping, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc
         C += cav[x] * newh[x]
     if not (C > 0.0) or not np.isfinite(C):
         return IMPOSSIBLE
-    # window messages
+    # window messages; A(p) is the same for every window cell (held in q, free by now)
     for j in range(W + 1):
         changes[j] = 0.0
+    if p >= 0:
+        for a in range(kp):
+            A = 0.0
+            for x in range(kc):
+                A += cav[x] * G[f, x, a]
+            q[a] = A
     for j in range(W):
         k = win_idx[kid, h, j]
         if k < 0 or k == h:
@@ -211,10 +217,7 @@ def update_factor(f, damping, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc
             B += cav[x] * E[j, x]
         tot = 0.0
         for a in range(kp):
-            A = 0.0
-            for x in range(kc):
-                A += cav[x] * G[f, x, a]
-            v = wj * A + C - wj * B
+            v = wj * q[a] + C - wj * B
             if v < 0.0:
                 v = 0.0
             neww[j, a] = v
@@ -459,14 +462,15 @@ def local_update(seeds, n_seeds, moved, n_moved, mark, spread, tol, n_ck, fh, fk
     changes is driven by the new evidence (a belief at a fixed point re-sends unchanged
     messages).  Without ``spread`` the cells that moved are left in ``moved`` for a later
     spread (a view's readings spread once).  ``mark`` (zeros, one per cell) is left zero.
+    ``scratch_kc`` needs 5 rows and ``scratch_w`` 3 (the last of each holds the old messages).
     With ``journal[0]`` on, every row is saved before its first change (see
     :func:`journal_factor`) and ``ent`` is not kept up to date (the caller computes the
     entropies of the journalled cells when it needs them).  Returns (status, number of
     cells in ``moved``).
     """
     n_cells = bel.shape[0]
-    old_h = np.empty(bel.shape[1])
-    old_w = np.empty((win_idx.shape[2], mw.shape[2]))
+    old_h = scratch_kc[4]  # the rows past those update_factor uses
+    old_w = scratch_w[2]
     for r in range(n_moved):
         mark[moved[r]] = 1
     status = OK
