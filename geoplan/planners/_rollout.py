@@ -2,8 +2,9 @@
 
 One call plays the given actions and then random ones until the budget is spent, drawing
 every reading from the belief as updated by the readings before it (docs/model.md section 12),
-as :func:`geoplan.planners.mcts.rollout_reward` does in Python (for densities that do not
-depend on the target, see :func:`supported`), and undoes every change before returning.  The belief's arrays travel as the kernels' tuples ``S, P, W``
+as :func:`geoplan.planners.mcts.rollout_reward` does in Python (a density given the target
+makes each cell's count of new instances evidence, folded in as :meth:`Belief.survey` does),
+and undoes every change before returning.  The belief's arrays travel as the kernels' tuples ``S, P, W``
 (:mod:`knowledge.inference.kernels`); the rest are plain arrays prepared by
 :class:`RolloutArrays`.
 """
@@ -48,17 +49,30 @@ class RolloutArrays:
     scratch: tuple = ()
 
 
-def supported(mission: Mission, belief) -> bool:
-    """Whether :func:`rollout` plays this mission exactly like the Python rollout: it draws
-    instance counts but leaves out the density evidence, which only a density that depends
-    on the target carries, and it charges the sensors' costs only, so motions that cost
-    budget go to the Python rollout, and so do sensors that miss instances or see clutter."""
-    if getattr(belief, "engine", "") != "tree" or any(mo.cost != 0.0 for mo in mission.motions):
-        return False
-    # imperfect detection (misses, clutter: docs/model.md section 10.3) is drawn by the Python rollout
+def unsupported_reason(mission: Mission, belief) -> str | None:
+    """Why no compiled rollout plays ``mission`` on ``belief`` like the Python rollout (None
+    when one does: :func:`rollout` on the tree engine, :func:`geoplan.planners._rollout_cluster.rollout`
+    on the general engine).  The tree rollout charges the sensors' costs only, so motions
+    that cost budget go to the Python rollout there."""
+    engine = getattr(belief, "engine", "")
+    # imperfect detection (misses, clutter: docs/model.md section 10.3) is drawn by the Python rollout only
     if any(s.detection != 1.0 or s.false_detection != 0.0 for s in mission.sensors.values() if s.kind == "footprint"):
-        return False
-    return all(np.all(d == d[0]) for d in belief.plan.density_target.values())
+        return "a footprint sensor misses instances or sees clutter (drawn by the Python rollout only)"
+    if engine == "cluster":
+        from . import _rollout_cluster
+
+        return _rollout_cluster.unsupported_reason(mission, belief)
+    if engine != "tree":
+        return f"no compiled rollout for engine {engine!r}"
+    if any(mo.cost != 0.0 for mo in mission.motions):
+        return "a motion costs budget (the tree engine's compiled rollout charges sensors only)"
+    return None
+
+
+def supported(mission: Mission, belief) -> bool:
+    """Whether a compiled rollout plays this mission exactly like the Python rollout (see
+    :func:`unsupported_reason`)."""
+    return unsupported_reason(mission, belief) is None
 
 
 def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> RolloutArrays:
@@ -193,6 +207,12 @@ def _play(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, acti
     n_u = 0
     n0_copies, n0_inst = n_copies, n_inst
     dirty = np.zeros(n_cells, dtype=np.bool_)
+    # the survey evidence of a density given the target (update_core writes ``ent``: saved)
+    ent_dirty = np.zeros(n_cells, dtype=np.bool_)
+    ent_sv = np.zeros(n_cells)
+    s_lik = np.zeros(prior.shape[0])
+    s_one = np.ones(prior.shape[0])
+    s_tmp = np.zeros(prior.shape[0])
     none = np.zeros(0, dtype=np.int64)
     none_l = np.zeros((0, lam.shape[2]))
     root_node = np.zeros(1, dtype=np.int64)  # a bare reading reads the unit's root
@@ -438,6 +458,32 @@ def _play(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, acti
                                     break
                             pr = dens[l]
                         kc[q] = rng.binomial(n, pr) if pr > 0.0 else 0
+                        if not const:
+                            # a density given the target: the counts are evidence on it,
+                            # p_l^k (1 - p_l)^(n - k), as Belief.survey folds them in
+                            kq = kc[q]
+                            mx = -np.inf
+                            for ll in range(Kc):
+                                tl = 0.0
+                                if kq > 0:
+                                    tl += kq * math.log(dens[ll]) if dens[ll] > 0.0 else -np.inf
+                                if n - kq > 0:
+                                    tl += (n - kq) * math.log1p(-dens[ll]) if dens[ll] < 1.0 else -np.inf
+                                s_lik[ll] = tl
+                                if tl > mx:
+                                    mx = tl
+                            for ll in range(Kc):
+                                s_lik[ll] = math.exp(s_lik[ll] - mx)
+                            if not dirty[ci]:
+                                dirty[ci] = True
+                                for ll in range(Kc):
+                                    ev0[ci, ll] = ev[ci, ll]
+                                    zc0[ci, ll] = zc[ci, ll]
+                                    marg0[ci, ll] = marg[ci, ll]
+                            if not ent_dirty[ci]:
+                                ent_dirty[ci] = True
+                                ent_sv[ci] = ent[ci]
+                            K.update_core(ci, s_lik, s_one, ev, zc, marg, ent, prior, s_tmp)
                     else:
                         kc[q] = 0
             phase += 1
@@ -450,7 +496,9 @@ def _play(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, acti
                 pl = marg[i, l]
                 if pl > 0.0:
                     hn -= pl * math.log(pl)
-            gain += ent[i] - hn * 1.4426950408889634
+            gain += (ent_sv[i] if ent_dirty[i] else ent[i]) - hn * 1.4426950408889634
+            if ent_dirty[i]:
+                ent[i] = ent_sv[i]
     created = n_copies - n0_copies
     for i in range(n_cells):
         if dirty[i]:
