@@ -411,7 +411,9 @@ def observe_belief(belief: AnyBelief, rmap: RoverMap, spec: SensorSpec, pose: Po
                 for i in belief.add_instances(plate, cell, int(k)):
                     members.append((cell, i))
                     positions.append((-1, -1))
-            dh += belief.survey(plate, cell, len(subs))
+            # the count drawn, not 'every instance added since the last survey': with imperfect
+            # detection a real view may have added instances that were missed before
+            dh += belief.survey(plate, cell, len(subs), found=int(k))
         values, d = belief.sample_and_update(plate, members, reads, rng)
         dh += d
         for (cell, _), pos, row in zip(members, positions, values):
