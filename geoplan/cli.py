@@ -424,6 +424,22 @@ def cmd_observe(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_check(args: argparse.Namespace) -> int:
+    from geoplan.testing import check_domain
+
+    status = 0
+    for source in args.paths:
+        with _compile_notice(args):
+            report = check_domain(source, budget=args.budget, seed=args.seed, planners=args.planner or None)
+        if args.json:
+            print(json.dumps(report.to_json()))
+        else:
+            print(report)
+        if not report.ok:
+            status = 1
+    return status
+
+
 def cmd_planners(args: argparse.Namespace) -> int:
     from geoplan._cli_help import planners_listing
 
@@ -515,6 +531,18 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("paths", nargs="+", metavar="PATH",
                     help="knowledge file, mission file, domain-pack folder (both files) or built-in pack name")
     sp.add_argument("-q", "--quiet", action="store_true", help="print nothing for valid files")
+
+    sp = add("check", cmd_check, "check that a domain pack is ready: validate, tile, sample a world, play "
+             "one short seeded mission per planner twice and compare the logs")
+    sp.add_argument("paths", nargs="+", metavar="PATH",
+                    help="domain-pack folder, mission file or pack name")
+    sp.add_argument("--budget", "-b", type=_budget, default=None,
+                    help="budget of the short missions (default 6, at most the mission's)")
+    sp.add_argument("--seed", "-s", type=int, default=0, help="seed of the world and the missions")
+    sp.add_argument("--planner", "-p", action="append", metavar="NAME",
+                    help="check only this planner (repeatable; default: every registered one)")
+    sp.add_argument("--json", action="store_true", help="print the findings as JSON")
+    sp.add_argument("-q", "--quiet", action="store_true", help="no compile notice")
 
     sp = add("show", cmd_show, "summarise a knowledge model and draw its network")
     sp.add_argument("path", metavar="PATH", help="knowledge file, domain pack, pack name or network file")
