@@ -144,3 +144,52 @@ def test_no_code_tests_for_a_domain_by_name() -> None:
             for top in ("geoplan", "knowledge") for path in sorted((ROOT / top).rglob("*.py"))
             for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1) if pattern.search(line)]
     assert not hits, "\n".join(hits)
+
+
+# -- the experiments the READMEs report ----------------------------------------------------
+@pytest.mark.parametrize("pack", ["mars_lab", "agriculture", "remote_sensing"])
+def test_each_new_pack_ships_its_planner_comparison(pack: str) -> None:
+    from geoplan.experiments import load_experiment
+
+    spec = load_experiment(f"{pack}:planners")
+    assert spec.trials == 20 and {p.planner for p in spec.policies} == set(BUILTIN_PLANNERS)
+    readme = (available_packs()[pack] / "README.md").read_text()
+    assert f"geoplan experiment {pack}:planners" in readme
+    assert all(p.name in readme for p in spec.policies)
+    assert re.search(r"commit [0-9a-f]{7}", readme)
+
+
+def test_table3_is_the_papers_experiment() -> None:
+    from geoplan.experiments import load_experiment
+
+    spec = load_experiment("mars_lab:table3")
+    assert spec.trials == 10 and spec.budgets == [30.0]
+    assert {p.name: p.planner for p in spec.policies} == {"Random": "random", "MCTS-50": "mcts", "Greedy": "greedy"}
+    assert spec.reference is not None
+    assert spec.reference.get("information_gain", "MCTS-50", 30) == (59.17, 18.63)
+    assert spec.reference.get("accuracy", "Random", 30) == (161.89, 8.48)
+
+
+def test_a_look_ahead_survey_counts_only_the_instances_it_draws() -> None:
+    """With detection < 1 a real view may add a plant in a sub-cell searched before (a plant
+    missed then); a look-ahead view of that cell must not count it among its finds (greedy
+    and mcts failed on the agriculture pack: 'N instances of 'plant' cannot be found in M
+    searched sub-cells')."""
+    from geoplan.rover import Pose
+    from geoplan.sensors import RoverMap, observe_belief
+    from knowledge.inference import new_belief
+
+    m = load_mission("agriculture")
+    sub = m.subgrid
+    cell = (2, 3)  # (row, column): fully under the camera from (x 2, y 2) heading east
+    xs, ys = np.meshgrid(np.arange(3 * sub, 4 * sub), np.arange(2 * sub, 3 * sub))
+    subcells = np.stack([xs.ravel(), ys.ravel()], axis=1)
+    for seed in range(12):
+        belief = new_belief(m.model, m.rows, m.cols)
+        rmap = RoverMap(m.rows, m.cols, sub)
+        searched = subcells[1:]  # every sub-cell of the cell but one searched, no plant found ...
+        rmap.mark_searched(searched)
+        belief.survey("plant", cell, len(searched), found=0)
+        rmap.recognise(belief, "plant", (int(searched[0][0]), int(searched[0][1])), cell)  # ... one found later
+        obs, _ = observe_belief(belief, rmap, m.sensors["camera"], Pose(2, 2, 0), np.random.default_rng(seed))
+        assert obs.searched[cell] == 1
