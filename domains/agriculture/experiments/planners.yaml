@@ -1,4 +1,4 @@
-# Every built-in planner on the agriculture pack: 4 policies x 20 seeded trials at budget 20.
+# Every built-in planner on the agriculture pack: 4 policies x 20 seeded trials at budget 15.
 #   geoplan experiment agriculture:planners -o out/agriculture_planners
 geoplan-experiment: 1
 name: agriculture-planners
@@ -7,8 +7,8 @@ pack: ..
 policies:
   Random: {planner: random}
   Fixed: {planner: fixed}
-  Greedy: {planner: greedy, options: {samples: 10}}
-  MCTS-20: {planner: mcts, options: {iterations: 20, cp: 0.1}}
-budgets: [20]
+  Greedy: {planner: greedy, options: {samples: 8}}
+  MCTS-10: {planner: mcts, options: {iterations: 10, cp: 0.1}}
+budgets: [15]
 trials: 20
 seed: 0
