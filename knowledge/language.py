@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .names import CELL
+
 if TYPE_CHECKING:  # pragma: no cover
     from pgmpy.models import DiscreteBayesianNetwork
 
@@ -23,8 +25,6 @@ __all__ = [
 
 #: The roles a variable can play.
 ROLES = ("target", "latent", "observable")
-#: The name of the plate of the location grid.
-CELL = "cell"
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,29 @@ class Kernel:
         d2 = np.array([(r - r0) ** 2 + (c - c0) ** 2 for r, c in cells], dtype=float)
         w = np.exp(-d2 / (2.0 * self.sigma**2))
         return cells, w / w.sum()
+
+    def window_arrays(self, rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+        """The windows of every cell of a ``rows`` x ``cols`` grid as padded arrays.
+
+        Returns
+        -------
+        index : ndarray of int64, shape (rows * cols, W)
+            Flat cell indices (``r * cols + c``) of each window (row-major), padded with -1.
+        weight : ndarray of float64, shape (rows * cols, W)
+            The normalised weights, 0 on padding.
+
+        >>> idx, w = Kernel("L", sigma=1.0, radius=1).window_arrays(1, 3)
+        >>> idx.tolist()
+        [[0, 1, -1], [0, 1, 2], [1, 2, -1]]
+        """
+        wins = [self.window((r, c), rows, cols) for r in range(rows) for c in range(cols)]
+        width = max(len(cells) for cells, _ in wins)
+        index = -np.ones((len(wins), width), dtype=np.int64)
+        weight = np.zeros((len(wins), width))
+        for i, (cells, w) in enumerate(wins):
+            index[i, : len(cells)] = [r * cols + c for r, c in cells]
+            weight[i, : len(cells)] = w
+        return index, weight
 
 
 @dataclass(frozen=True)
@@ -240,7 +263,7 @@ class KnowledgeModel:
         lines = [f"domain {self.domain.name} {self.domain.version}".rstrip()]
         if self.domain.description:
             lines.append(f"  {self.domain.description.strip().splitlines()[0]}")
-        lines.append(f"plates: " + ", ".join(
+        lines.append("plates: " + ", ".join(
             p.name + (f" (inside {p.inside}" + (", with density" if p.density else "") + ")"
                       if p.is_instance else "") for p in self.plates.values()))
         lines.append(f"variables: {len(self.variables)}  parameters: {self.n_parameters}")
