@@ -33,7 +33,9 @@ class SuggestingParser(argparse.ArgumentParser):
             for word in m.group(1).split():
                 if word.startswith("-"):
                     close = difflib.get_close_matches(word.split("=", 1)[0], known, n=1)
-                    if close:
+                    if close and close[0] == word.split("=", 1)[0]:  # an option of another command
+                        hints.append(f"'{word}' is not an option of this command")
+                    elif close:
                         hints.append(f"'{word}': did you mean '{close[0]}'?")
             if hints:
                 message = f"{message} ({'; '.join(hints)})"

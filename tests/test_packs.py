@@ -193,3 +193,13 @@ def test_a_look_ahead_survey_counts_only_the_instances_it_draws() -> None:
         rmap.recognise(belief, "plant", (int(searched[0][0]), int(searched[0][1])), cell)  # ... one found later
         obs, _ = observe_belief(belief, rmap, m.sensors["camera"], Pose(2, 2, 0), np.random.default_rng(seed))
         assert obs.searched[cell] == 1
+
+
+def test_an_option_of_another_command_is_not_suggested_as_itself(capsys: pytest.CaptureFixture[str]) -> None:
+    from geoplan.cli import main
+
+    with pytest.raises(SystemExit) as info:
+        main(["simulate", "mars", "-o", "out", "--no-figures"])  # --no-figures belongs to 'report'
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "did you mean '--no-figures'" not in err and "'--no-figures' is not an option of this command" in err

@@ -211,8 +211,9 @@ class MCTSPlanner:
         compiled = self.compiled and _rollout.supported(m, state.belief)
         if self.compiled and not compiled and not self._warned:
             self._warned = True
-            log.warning("MCTS: compiled rollouts need the tree engine, motions that cost nothing and a density "
-                        "that does not depend on the target; this mission runs Python rollouts (much slower)")
+            log.warning("MCTS: compiled rollouts need the tree engine, motions that cost nothing, sensors that "
+                        "neither miss instances nor see clutter, and a density that does not depend on the target; "
+                        "this mission runs Python rollouts (much slower)")
         self.rollout_mode = "compiled" if compiled else "python"
         run = self._compiled_rollout(state, rng) if compiled else None
         avail: dict[tuple[int, int, int, float], list[int]] = {}  # available actions by node state
