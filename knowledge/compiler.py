@@ -141,14 +141,20 @@ class TiledNetwork:
         The index is (node, state), the column ``probability``.  Node names are those of the
         tiling (``L[0,1]``, ``R[2,3,#0]``); the network is expanded (its size checked first).
 
+        A high UV reading in cell (0, 0) makes it riverbed; through the kernel on B it moves
+        the neighbour (0, 1) only a little from its prior (0.34, 0.33, 0.33):
+
         >>> import knowledge
         >>> grid = knowledge.load("mars").tile(1, 2)
-        >>> grid.query("L[0,1]", {"U[0,0]": "high"}).round(3)  # doctest: +NORMALIZE_WHITESPACE
+        >>> grid.query(["L[0,0]", "L[0,1]"], {"U[0,0]": "high"}).round(3)  # doctest: +NORMALIZE_WHITESPACE
                          probability
         node   state
-        L[0,1] desert          0.297
-               riverbed        0.393
-               crater          0.310
+        L[0,0] desert          0.061
+               riverbed        0.871
+               crater          0.068
+        L[0,1] desert          0.339
+               riverbed        0.332
+               crater          0.329
         """
         import warnings
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from geoplan.cli import main
 from geoplan.mission import Mission, load_mission
@@ -368,11 +369,14 @@ def test_reuse_tree_lives_only_in_simulate(mars_pack: Path, tmp_path: Path, caps
 
 
 def _other_knowledge(mars_pack: Path, tmp: Path) -> Path:
-    """The Mars mission with the rock density 0.011 instead of 0.01 (same name)."""
+    """The Mars mission with the rock density 1.1 times the pack's (same name, nothing else changed)."""
     knowledge = (mars_pack / "knowledge.yaml").read_text(encoding="utf-8")
-    assert "probability: 0.01\n" in knowledge
-    (tmp / "other.knowledge.yaml").write_text(knowledge.replace("probability: 0.01\n", "probability: 0.011\n"),
-                                              encoding="utf-8")
+    p = yaml.safe_load(knowledge)["plates"]["rock"]["density"]["probability"]
+    line = f"probability: {p}\n"
+    assert knowledge.count(line) == 1, f"the pack's density line {line!r} is not in it once"
+    changed = knowledge.replace(line, f"probability: {p * 1.1:.6g}\n")
+    assert yaml.safe_load(changed)["plates"]["rock"]["density"]["probability"] == pytest.approx(1.1 * p)
+    (tmp / "other.knowledge.yaml").write_text(changed, encoding="utf-8")
     text = mission_text(mars_pack, "{x: 5, y: 5, heading: 0}").replace(str(mars_pack / "knowledge.yaml"),
                                                                         str(tmp / "other.knowledge.yaml"))
     return _write(tmp, text, "other-knowledge.yaml")

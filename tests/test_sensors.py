@@ -348,13 +348,22 @@ def test_observe_belief_with_the_map_adds_the_sampled_rocks(mars: knowledge.Know
 
 
 def test_sampled_rock_counts_follow_the_density(mars: knowledge.KnowledgeModel) -> None:
-    # 24 fresh sub-cells with density 0.01: the number of sampled rocks is Binomial(24, 0.01)
+    # 24 fresh sub-cells with the pack's density p (it does not depend on L): the number of
+    # sampled rocks is Binomial(24, p).  Enough views that about 480 rocks are expected
+    # whatever p is, so the 5-sd band stays within 23% of the mean: sampling at a density off
+    # by a third fails 99 times in 100 (the margin left is 2.3 sd), at half or double p always.
+    density = mars.plates["rock"].density
+    assert density is not None and density.given is None and density.probability.shape == (1,)
+    p = float(density.probability[0])
+    assert 0.0 < p < 0.05
+    views = int(np.ceil(480 / (24 * p)))
     belief, rmap = Belief(mars, 3, 4), RoverMap(3, 4, SUB)
     rng = np.random.default_rng(2)
     counts = []
-    for _ in range(2000):
+    for _ in range(views):
         with belief.trial():
             obs, _ = observe_belief(belief, rmap, CAMERA, POSE, rng, update_map=False)
         counts.append(len(obs.instances))
-    mean, sd = 24 * 0.01, np.sqrt(24 * 0.01 * 0.99 / 2000)
-    assert abs(np.mean(counts) - mean) < 5 * sd
+    mean, sd = 24 * p, np.sqrt(24 * p * (1 - p) / views)
+    assert 5 * sd < 0.25 * mean  # the power: a quarter's error in the density is outside the band
+    assert abs(np.mean(counts) - mean) < 5 * sd, (np.mean(counts), mean, sd)

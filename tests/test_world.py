@@ -155,23 +155,32 @@ def test_without_regions_the_target_is_drawn_cell_by_cell(mars: knowledge.Knowle
 
 # -- rocks ---------------------------------------------------------------------------------
 def test_rock_density(worlds: list[World], mars_yaml: dict) -> None:
-    p = mars_yaml["plates"]["rock"]["density"]["probability"]
-    assert p == 0.01
-    n_sub = ROWS * COLS * 20 * 20
+    p = mars_yaml["plates"]["rock"]["density"]["probability"]  # the pack's number, read without the loader
+    assert isinstance(p, float) and 0.0 < p < 0.05, p
+    density = worlds[0].model.plates["rock"].density
+    assert density is not None and density.given is None and float(density.probability[0]) == p
+    sub = 20 * 20
+    n_sub = ROWS * COLS * sub
+    per_cell_mean, per_cell_sd = sub * p, np.sqrt(sub * p * (1 - p))  # 2 rocks per cell at p = 0.005
     for w in worlds:
         n = len(w.instances["rock"].pos)
-        # Binomial(640000, 0.01): mean 6400 (4 rocks per cell), sd 79.6
+        # Binomial(640000, p): at p = 0.005 mean 3200, sd 56.4; the 5-sd band is 9% of the mean,
+        # so a world drawn at another density (a tenth off or more) fails
         mean, sd = n_sub * p, np.sqrt(n_sub * p * (1 - p))
-        assert abs(n - mean) <= 5 * sd, n
-        assert abs(n / (ROWS * COLS) - 4.0) < 0.25
+        assert 5 * sd < 0.1 * mean
+        assert abs(n - mean) <= 5 * sd, (n, mean, sd)
+        assert abs(n / (ROWS * COLS) - per_cell_mean) <= 5 * per_cell_sd / np.sqrt(ROWS * COLS)
     # the density does not depend on L: rocks per cell are alike in every class
     w = worlds[0]
     per_cell = np.zeros((ROWS, COLS))
     np.add.at(per_cell, (w.instances["rock"].cell[:, 0], w.instances["rock"].cell[:, 1]), 1)
+    checked = 0
     for l in range(3):
         cells = per_cell[w.truth("L") == l]
         if cells.size >= 64:
-            assert abs(cells.mean() - 4.0) <= 5 * 2.0 / np.sqrt(cells.size)
+            checked += 1
+            assert abs(cells.mean() - per_cell_mean) <= 5 * per_cell_sd / np.sqrt(cells.size), (l, cells.mean())
+    assert checked >= 2
 
 
 def _homogeneous_window(L: np.ndarray, r: int, c: int) -> bool:
