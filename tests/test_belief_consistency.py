@@ -7,7 +7,9 @@ evidence, and nothing but evidence moves it.
    where loopy BP has two fixed points (a refine from the prior and one from random messages
    end more than 1e-4 apart); those are counted and reported.
 3. On 2x2 and 3x3 Mars missions each step's change of the logged information gain matches
-   exact inference (pgmpy variable elimination on the expanded network) within 0.01 bits.
+   exact inference (pgmpy variable elimination on the expanded network) within 0.01 bits;
+   the missions where loopy BP's own error exceeds that (benchmarks/step_gain_accuracy.py
+   finds them) are strict xfails.
 4. The final gain and accuracy of ``mission.json`` equal those of a belief rebuilt from
    scratch from the mission's evidence and refined, within 0.1%, for every planner.
 5. Greedy's sampled gain of readings that are all flat is 0 (1e-9) from a converged belief
@@ -277,19 +279,21 @@ def test_reading_order_does_not_matter(four: Mission, source: str) -> None:
 
 # -- 3. exact inference, step by step ----------------------------------------------------------
 LOOPY_ERROR = pytest.mark.xfail(strict=True, reason=(
-    "loopy BP's own error: the converged fixed point (unique here: a refine from random messages ends within "
-    "1e-9 of it, and both engines agree to 1e-9) is 0.008 from exact marginals and overstates one step's gain "
-    "by 0.02-0.035 bits. Of 20 seeds each (budget 20 at 2x2, 14 at 3x3), steps beyond 0.01 bits: 2x2 random "
-    "0, 2x2 greedy 2 (seeds 8, 12), 3x3 random 4 (6, 8, 15, 19), 3x3 greedy 6 (2, 6, 8, 12, 13, 19); max 0.0355. "
-    "Reproduce: the 3x3 mission here, run_mission(mission, 'random', seed=6): step 3 (right45+camera) logs "
-    "+0.8986 bits, variable elimination gives +0.8632"))
+    "loopy BP's own error (Mars pack 1.1.0): the converged fixed point (unique here: refines from random "
+    "messages end within 2e-10 of it, and both engines agree to 1e-10) is 0.002-0.005 from exact marginals and "
+    "overstates one step's gain by 0.010-0.018 bits. Of 20 seeds each (budget 20 at 2x2, 14 at 3x3; "
+    "benchmarks/step_gain_accuracy.py --engines auto,cluster), steps beyond 0.01 bits: tree engine 2x2 random 1 "
+    "(seed 12), 2x2 greedy 1 (12), 3x3 random 1 (8), 3x3 greedy 2 (8); general engine 2x2 random 1 (12), 2x2 "
+    "greedy 0, 3x3 random 1 (8), 3x3 greedy 2 (8); max 0.0181 (3x3 greedy seed 8 step 4, right90+camera: logs "
+    "+0.6211 bits, variable elimination gives +0.6030)"))
 
 
 @pytest.mark.parametrize("n,planner,seed,engine", [
     (2, "greedy", 0, "auto"), (2, "random", 1, "auto"), (2, "random", 2, "auto"), (3, "greedy", 0, "auto"),
     (3, "random", 3, "auto"), (2, "greedy", 5, "cluster"), (3, "random", 7, "cluster"),
-    pytest.param(3, "random", 6, "auto", marks=LOOPY_ERROR), pytest.param(3, "random", 6, "cluster", marks=LOOPY_ERROR),
-    pytest.param(2, "greedy", 8, "auto", marks=LOOPY_ERROR)])
+    (3, "random", 6, "auto"), (3, "random", 6, "cluster"), (2, "greedy", 8, "auto"),
+    pytest.param(2, "random", 12, "auto", marks=LOOPY_ERROR), pytest.param(3, "greedy", 8, "auto", marks=LOOPY_ERROR),
+    pytest.param(3, "random", 8, "cluster", marks=LOOPY_ERROR)])
 def test_logged_gain_matches_exact_inference(mars_pack: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                              n: int, planner: str, seed: int, engine: str) -> None:
     mission = grid_mission(mars_pack, tmp_path, n, budget=20 if n == 2 else 14)

@@ -26,10 +26,11 @@ from engine_strategies import (
 )
 
 #: Largest errors measured by benchmarks/measure_accuracy.py --part kernel (2x2 .. 5x5; docs/engine-accuracy.md),
-#: times 1.5, rounded up.  Keys: "<engine> <variable>".
+#: times 1.5, rounded up; Mars pack 1.1.0: online L 0.03327, B 0.02809, R 0.01126; loopy L 0.00313,
+#: B 0.00126, R 0.00446.  Keys: "<engine> <variable>".
 BOUNDS = {
-    "online L": 0.052, "online B": 0.021, "online R": 0.034,
-    "loopy L": 0.012, "loopy B": 0.006, "loopy R": 0.011,
+    "online L": 0.050, "online B": 0.043, "online R": 0.017,
+    "loopy L": 0.0047, "loopy B": 0.0019, "loopy R": 0.0067,
 }
 #: The project's target for loopy BP on the Mars pack.
 LOOPY_TARGET = 0.02
