@@ -61,11 +61,11 @@ def step_differences(mission, planner: str, seed: int, engine: str) -> list[tupl
     options = {"samples": 3} if planner == "greedy" else None
     original = geoplan.simulate.new_belief
     if engine != "auto":
-        geoplan.simulate.new_belief = lambda *a, **k: new_belief(*a, **{**k, "engine": engine})  # type: ignore[assignment]
+        geoplan.simulate.new_belief = lambda *a, **k: new_belief(*a, **{**k, "engine": engine})
     try:
         result = run_mission(mission, planner, seed=seed, options=options)
     finally:
-        geoplan.simulate.new_belief = original  # type: ignore[assignment]
+        geoplan.simulate.new_belief = original
     n = mission.rows
     exact_prev, logged_prev = result.log["initial_entropy"], 0.0
     out = []
