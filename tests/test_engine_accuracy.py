@@ -11,9 +11,9 @@ must break the bound on these worlds, so the bound is tight enough to see a wron
 
 The constructed two-fixed-point case (32 rocks in one cell of a 2 x 2 Mars grid, half read
 as riverbed, half as crater; on Mars pack 1.1.0 16 such rocks still have one fixed point,
-24 and 32 two: ``benchmarks/measure_accuracy.py --part bistable``) checks what the engine does there: it keeps the fixed point
-its residual schedule reaches from the previous belief; a refine from random messages can
-land on the other one.
+24 and 32 two: ``benchmarks/measure_accuracy.py --part bistable``) checks what the engine
+does there: it keeps the fixed point its residual schedule reaches from the previous belief;
+a refine from random messages can land on the other one.
 """
 
 from __future__ import annotations
