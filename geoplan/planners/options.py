@@ -29,7 +29,7 @@ from knowledge.errors import GeoplanError
 ENTRY_POINT_GROUP = "geoplan.planners"
 
 __all__ = ["ENTRY_POINT_GROUP", "Option", "OptionError", "check_options", "BUILTIN_OPTIONS", "BUILTIN_PLANNERS", "planner_names",
-           "describe", "GREEDY", "MCTS"]
+           "describe", "GREEDY", "MCTS", "GREEDY_PLUS", "LOOKAHEAD"]
 
 
 class OptionError(GeoplanError, ValueError):
@@ -120,15 +120,30 @@ MCTS = (
            nullable=True),
     Option("compiled", bool, True, "run the random rollout compiled (numba)"),
 )
+GREEDY_PLUS = (
+    Option("samples", int, 32, "compiled samples per distinct footprint view (local sensors: exact)", low=1),
+    Option("exact", bool, True, "exact expected gain of local sensors by enumerating their outcomes"),
+    Option("common_random", bool, True, "sample j of every action from the same seed (common random numbers)"),
+    Option("compiled", bool, True, "sample footprint views compiled (numba) where the mission allows"),
+)
+LOOKAHEAD = GREEDY_PLUS + (
+    Option("depth", int, 3, "footprint actions looked ahead after the first (0: greedy_plus)", low=0, high=8),
+    Option("discount", float, 1.0, "weight of each further look-ahead step", low=0, high=1),
+    Option("prior_rate", float, None, "bits per unit of coverage value before any sample (null: 0)", low=0,
+           nullable=True),
+)
 #: the built-in planners and what they do
 BUILTIN_PLANNERS = {
     "random": "a random affordable action",
     "fixed": "the paper's fixed five-stage pattern",
     "greedy": "the highest sampled expected information gain per cost",
     "mcts": "the paper's UCT tree search",
+    "greedy_plus": "greedy with exact or common-random-number compiled gains, duplicate views read once",
+    "lookahead": "information rate of the best short path: sampled first step, compiled coverage look-ahead",
 }
 #: the options of the built-in planners
-BUILTIN_OPTIONS: dict[str, tuple[Option, ...]] = {"random": (), "fixed": (), "greedy": GREEDY, "mcts": MCTS}
+BUILTIN_OPTIONS: dict[str, tuple[Option, ...]] = {"random": (), "fixed": (), "greedy": GREEDY, "mcts": MCTS,
+                                                 "greedy_plus": GREEDY_PLUS, "lookahead": LOOKAHEAD}
 
 
 def planner_names() -> list[str]:

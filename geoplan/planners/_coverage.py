@@ -1,0 +1,156 @@
+"""Compiled coverage look-ahead for the ``lookahead`` planner.
+
+A footprint view's value is estimated from geometry alone: the sum, over the sub-cells in
+view that no view has searched yet (the rover's map, then the views before it on the same
+path), of a weight per location cell (the cell's current target entropy, normalised).  The
+search tries every sequence of up to ``depth`` footprint actions from a pose and returns the
+best discounted sum; sub-cells marked along a sequence are unmarked when it backs up.  Only
+geometry and one array of weights are read: no belief update, so it costs microseconds per
+view.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from knowledge._jit import njit
+
+from ..rover import STEPS
+
+__all__ = ["view_value", "best_continuation"]
+
+_STEPS = np.array(STEPS, dtype=np.int64)
+
+
+@njit(cache=True)
+def _view(x, y, h, fp, searched, weight, sub, rows, cols, mark, flips, n_f):
+    """Value of the footprint ``fp = (along, across, offset)`` from pose (x, y, h): the summed
+    weight of its unsearched sub-cells.  With ``mark`` they are marked searched and appended
+    to ``flips`` (flat indices) from ``n_f``; returns (value, new n_f)."""
+    along, across, off = fp[0], fp[1], fp[2]
+    cx = (x + 0.5) * sub
+    cy = (y + 0.5) * sub
+    ux = float(_STEPS[h, 0])
+    uy = float(_STEPS[h, 1])
+    nrm = math.sqrt(ux * ux + uy * uy)
+    ux /= nrm
+    uy /= nrm
+    vx, vy = -uy, ux
+    a0, a1, hw = off, off + along, across / 2.0
+    eps = 1e-9
+    x0 = cx + a0 * ux - hw * vx
+    x1 = cx + a1 * ux - hw * vx
+    x2 = cx + a1 * ux + hw * vx
+    x3 = cx + a0 * ux + hw * vx
+    y0 = cy + a0 * uy - hw * vy
+    y1 = cy + a1 * uy - hw * vy
+    y2 = cy + a1 * uy + hw * vy
+    y3 = cy + a0 * uy + hw * vy
+    lo_x = max(int(math.floor(min(min(x0, x1), min(x2, x3)))), 0)
+    hi_x = min(int(math.ceil(max(max(x0, x1), max(x2, x3)))), cols * sub)
+    lo_y = max(int(math.floor(min(min(y0, y1), min(y2, y3)))), 0)
+    hi_y = min(int(math.ceil(max(max(y0, y1), max(y2, y3)))), rows * sub)
+    width = cols * sub
+    total = 0.0
+    for sy in range(lo_y, hi_y):
+        dy = sy + 0.5 - cy
+        ady = dy * uy
+        bdy = dy * vy
+        wrow = sy // sub
+        for sx in range(lo_x, hi_x):
+            if searched[sy, sx]:
+                continue
+            dx = sx + 0.5 - cx
+            aa = dx * ux + ady
+            bb = dx * vx + bdy
+            if aa >= a0 - eps and aa <= a1 + eps and abs(bb) <= hw + eps:
+                total += weight[wrow, sx // sub]
+                if mark:
+                    searched[sy, sx] = True
+                    flips[n_f] = sy * width + sx
+                    n_f += 1
+    return total, n_f
+
+
+@njit(cache=True)
+def view_value(x, y, h, fp, searched, weight, sub):
+    """The value of one view (nothing marked)."""
+    rows = searched.shape[0] // sub
+    cols = searched.shape[1] // sub
+    flips = np.empty(0, dtype=np.int64)
+    v, _ = _view(x, y, h, fp, searched, weight, sub, rows, cols, False, flips, 0)
+    return v
+
+
+@njit(cache=True)
+def best_continuation(x, y, h, depth, discount, searched, weight, sub, obstacles, turn, adv, fps, use):
+    """The best discounted sum of view values over sequences of up to ``depth`` actions from
+    pose (x, y, h), each action ``b`` with ``use[b]`` (a footprint action: motion ``turn[b]``,
+    ``adv[b]``, footprint ``fps[b]``).  ``searched`` is changed during the search and restored
+    before returning.  Returns 0 for depth 0."""
+    if depth <= 0:
+        return 0.0
+    rows = searched.shape[0] // sub
+    cols = searched.shape[1] // sub
+    n_a = turn.shape[0]
+    # the most sub-cells one view marks, times depth: the undo journal
+    most = 0
+    for b in range(n_a):
+        if use[b]:
+            most = max(most, int(math.ceil((fps[b, 0] + 2.0) * (fps[b, 1] + 2.0))))
+    flips = np.empty(most * depth + 1, dtype=np.int64)
+    # explicit stack: per level, the pose, the next action to try, the value so far and the
+    # journal position before the level's view
+    px = np.empty(depth + 1, dtype=np.int64)
+    py = np.empty(depth + 1, dtype=np.int64)
+    ph = np.empty(depth + 1, dtype=np.int64)
+    nxt = np.zeros(depth + 1, dtype=np.int64)
+    val = np.zeros(depth + 1)
+    mark = np.zeros(depth + 1, dtype=np.int64)
+    px[0], py[0], ph[0] = x, y, h
+    best = 0.0
+    lev = 0
+    n_f = 0
+    flat = searched.reshape(-1)
+    while lev >= 0:
+        b = nxt[lev]
+        if b >= n_a:
+            # level exhausted: back up, undoing the view that led here
+            lev -= 1
+            if lev >= 0:
+                start = mark[lev + 1]
+                for q in range(start, n_f):
+                    flat[flips[q]] = False
+                n_f = start
+            continue
+        nxt[lev] = b + 1
+        if not use[b]:
+            continue
+        hh = (ph[lev] + turn[b]) % 8
+        xx = px[lev]
+        yy = py[lev]
+        ok = True
+        for st in range(adv[b]):
+            xx += _STEPS[hh, 0]
+            yy += _STEPS[hh, 1]
+            if xx < 0 or yy < 0 or xx >= cols or yy >= rows or obstacles[yy, xx]:
+                ok = False
+                break
+        if not ok:
+            continue
+        start = n_f
+        v, n_f = _view(xx, yy, hh, fps[b], searched, weight, sub, rows, cols, lev + 1 < depth, flips, n_f)
+        total = val[lev] + v * discount ** lev
+        if total > best:
+            best = total
+        if lev + 1 < depth:
+            lev += 1
+            px[lev], py[lev], ph[lev] = xx, yy, hh
+            nxt[lev] = 0
+            val[lev] = total
+            mark[lev] = start
+    for q in range(n_f):
+        flat[flips[q]] = False
+    return best

@@ -1,0 +1,172 @@
+"""``lookahead``: a non-myopic planner by information rate over a short path.
+
+Each decision scores every available action ``a`` by the information rate of the best path
+that starts with it:
+
+    Q(a) = (g(a) + V(a)) / (c(a) + C(a))
+
+- ``g(a)`` is the first step's expected gain, estimated as ``greedy_plus`` does (one estimate
+  per distinct observation, exact for local sensors, compiled common-random-number samples
+  for footprints; :class:`geoplan.planners.greedy_plus.GainEstimator`);
+- ``V(a)`` is the value of the best continuation of up to ``depth`` footprint actions after
+  ``a`` (compiled, :func:`geoplan.planners._coverage.best_continuation`): each view's gain
+  estimated as ``rate`` times its *coverage value*, the summed normalised entropy of the
+  location cells over the sub-cells in view that neither the map nor an earlier view of the
+  path has searched; later steps are discounted by ``discount`` per step;
+- ``rate`` (bits per unit of coverage value) is fitted on the mission so far: least squares
+  through the origin of every sampled footprint gain against its coverage value;
+- ``C(a)`` is the continuation's cost (``depth`` times the cheapest footprint action's cost,
+  capped by the budget left after ``a``): with costs in the denominator, a dear sensor
+  competes with the cheap one by gain per cost over the whole path, Greedy's criterion
+  carried along it.
+
+With ``depth=0`` it is ``greedy_plus``.  The look-ahead reads only geometry and the cells'
+entropies (no belief update), so a decision costs about what ``greedy_plus``'s does.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from knowledge.inference.metrics import entropy_bits
+
+from ..mission import Mission
+from ..rover import Action, apply_motion
+from ..sensors import Observation
+from .base import MissionState, PlannerError
+from .greedy_plus import GainEstimator, observation_key
+
+__all__ = ["LookaheadPlanner"]
+
+
+class LookaheadPlanner:
+    """Information rate of the best short path (see the module docstring)."""
+
+    name = "lookahead"
+
+    def __init__(self, mission: Mission, rng: np.random.Generator, samples: int = 32, depth: int = 3,
+                 discount: float = 1.0, exact: bool = True, common_random: bool = True, compiled: bool = True,
+                 prior_rate: float | None = None) -> None:
+        if samples < 1:
+            raise PlannerError("lookahead needs at least 1 sample per action")
+        if depth < 0:
+            raise PlannerError("lookahead needs depth >= 0")
+        self.mission = mission
+        self.rng = rng
+        self.samples = int(samples)
+        self.depth = int(depth)
+        self.discount = float(discount)
+        self.exact = bool(exact)
+        self.common = bool(common_random)
+        self.compiled = bool(compiled)
+        self.prior_rate = prior_rate
+        # the fit of gain against coverage value: sums of f * g and f * f
+        self._fg = 0.0
+        self._ff = 0.0
+        acts = mission.actions
+        self._turn = np.array([a.motion.turn for a in acts], dtype=np.int64)
+        self._adv = np.array([a.motion.advance for a in acts], dtype=np.int64)
+        self._fps = np.zeros((len(acts), 3))
+        self._use = np.zeros(len(acts), dtype=np.bool_)
+        for i, a in enumerate(acts):
+            spec = mission.sensors[a.sensor] if a.sensor else None
+            if spec is not None and spec.kind == "footprint" and spec.footprint is not None and a.motion.cost == 0:
+                self._fps[i] = (spec.footprint.along, spec.footprint.across, spec.footprint.offset)
+                self._use[i] = True
+        step_costs = [mission.cost(a) for a, u in zip(acts, self._use) if u]
+        self._step_cost = min(step_costs) if step_costs else 0.0
+        self._obstacles = (mission.obstacles if mission.obstacles is not None
+                           else np.zeros((mission.rows, mission.cols), dtype=np.bool_))
+        self.last_scores: list[tuple[str, float]] = []
+        self.last_evaluations = 0
+        self.last_rate = 0.0
+
+    def _weights(self, state: MissionState) -> np.ndarray:
+        """Normalised entropy of each location cell, summed over the targets, shape (rows, cols)."""
+        m = state.mission
+        w = np.zeros(m.rows * m.cols)
+        for t in state.belief.targets:
+            marg = state.belief.marginals_flat(t)
+            w += entropy_bits(marg) / math.log2(max(marg.shape[1], 2))
+        return np.ascontiguousarray(w.reshape(m.rows, m.cols))
+
+    def plan(self, state: MissionState) -> Action:
+        from . import _coverage
+
+        m = state.mission
+        avail = [int(i) for i in np.nonzero(state.mask())[0]]
+        if not avail:
+            raise PlannerError("no action is available")
+        est = GainEstimator(state, self.rng, self.samples, self.exact, self.common, self.compiled)
+        weight = self._weights(state)
+        sub = m.subgrid
+        searched = state.rmap.searched
+        gains = {a: est.gain(a) for a in avail}
+        # the coverage value of each first footprint view, and the fit of the rate
+        values: dict[int, float] = {}
+        for a in avail:
+            if self._use[a]:
+                p = apply_motion(state.pose, m.actions[a].motion)
+                values[a] = float(_coverage.view_value(p.x, p.y, p.heading, self._fps[a], searched, weight, sub))
+        seen: set[tuple] = set()
+        for a, f in values.items():
+            key = observation_key(m, state, a)
+            if key in seen:
+                continue
+            seen.add(key)
+            self._fg += f * gains[a]
+            self._ff += f * f
+        rate = self._fg / self._ff if self._ff > 0 else (self.prior_rate or 0.0)
+        self.last_rate = rate
+        best, best_score = avail[0], -math.inf
+        self.last_scores = []
+        work = None
+        for a in avail:
+            action = m.actions[a]
+            cost = m.cost(action)
+            left = state.budget - cost
+            depth = self.depth
+            if self._step_cost > 0:
+                depth = min(depth, int(math.floor(left / self._step_cost + 1e-9)))
+            v = 0.0
+            if depth > 0 and rate > 0:
+                if work is None:
+                    work = np.ascontiguousarray(searched.copy())
+                p = apply_motion(state.pose, action.motion)
+                undo = None
+                if self._use[a]:
+                    undo = _mark_view(work, p, self._fps[a], sub)
+                v = rate * float(_coverage.best_continuation(p.x, p.y, p.heading, depth, self.discount, work, weight,
+                                                             sub, self._obstacles, self._turn, self._adv, self._fps,
+                                                             self._use))
+                if undo is not None:
+                    work.reshape(-1)[undo] = False
+            c_path = cost + depth * self._step_cost
+            g = gains[a] + v
+            score = g / c_path if c_path > 0 else (math.inf if g > 0 else 0.0)
+            self.last_scores.append((action.name, score))
+            if score > best_score:
+                best, best_score = a, score
+        self.last_evaluations = est.evaluations
+        return m.actions[best]
+
+    def update(self, action: Action, observation: Observation) -> None:
+        pass
+
+    def diagnostics(self) -> dict:
+        """Distinct observations estimated at the last decision, the fitted rate and every score."""
+        return {"iterations": self.last_evaluations, "rate": self.last_rate, "scores": self.last_scores}
+
+
+def _mark_view(searched: np.ndarray, pose, fp: np.ndarray, sub: int) -> np.ndarray:
+    """Mark the unsearched sub-cells of the view from ``pose`` searched; their flat indices."""
+    from ..footprint import Footprint, footprint_subcells
+
+    rows, cols = searched.shape[0] // sub, searched.shape[1] // sub
+    cells = footprint_subcells(pose, Footprint(float(fp[0]), float(fp[1]), float(fp[2])), sub, rows, cols)
+    flat = cells[:, 1] * searched.shape[1] + cells[:, 0]
+    fresh = flat[~searched.reshape(-1)[flat]]
+    searched.reshape(-1)[fresh] = True
+    return fresh
