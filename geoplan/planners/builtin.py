@@ -131,8 +131,5 @@ register_planner("random", RandomPlanner)
 register_planner("fixed", FixedPlanner)
 register_planner("greedy", GreedyPlanner)
 
-# the stronger planners live in modules of their own (registered on import)
-from . import greedy_plus as _greedy_plus, lookahead as _lookahead  # noqa: E402
-
-register_planner("greedy_plus", _greedy_plus.GreedyPlusPlanner)
-register_planner("lookahead", _lookahead.LookaheadPlanner)
+# the stronger planners live in modules of their own and register themselves
+from . import greedy_plus, lookahead  # noqa: E402,F401

@@ -34,8 +34,7 @@ from knowledge.language import CELL
 from ..mission import Mission
 from ..rover import Action, apply_motion
 from ..sensors import Observation
-from .base import MissionState, PlannerError
-from .builtin import expected_gain
+from .base import MissionState, PlannerError, register_planner
 
 __all__ = ["GreedyPlusPlanner", "observation_key", "exact_local_gain", "GainEstimator"]
 
@@ -178,6 +177,8 @@ class GainEstimator:
     def _sampled(self, a: int) -> float:
         st = self.state
         if not self.compiled:
+            from .builtin import expected_gain
+
             rng = np.random.default_rng([self.seed, 0]) if self.common else self.rng
             return expected_gain(st, st.mission.actions[a], self.samples, rng)
         run = self._compiled()
@@ -235,3 +236,6 @@ class GreedyPlusPlanner:
     def diagnostics(self) -> dict:
         """Distinct observations estimated at the last decision, and every action's score."""
         return {"iterations": self.last_evaluations, "scores": self.last_scores}
+
+
+register_planner("greedy_plus", GreedyPlusPlanner)

@@ -35,7 +35,7 @@ from knowledge.inference.metrics import entropy_bits
 from ..mission import Mission
 from ..rover import Action, apply_motion
 from ..sensors import Observation
-from .base import MissionState, PlannerError
+from .base import MissionState, PlannerError, register_planner
 from .greedy_plus import GainEstimator, observation_key
 
 __all__ = ["LookaheadPlanner"]
@@ -158,6 +158,9 @@ class LookaheadPlanner:
     def diagnostics(self) -> dict:
         """Distinct observations estimated at the last decision, the fitted rate and every score."""
         return {"iterations": self.last_evaluations, "rate": self.last_rate, "scores": self.last_scores}
+
+
+register_planner("lookahead", LookaheadPlanner)
 
 
 def _mark_view(searched: np.ndarray, pose, fp: np.ndarray, sub: int) -> np.ndarray:
