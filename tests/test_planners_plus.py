@@ -8,6 +8,7 @@ import itertools
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -43,12 +44,14 @@ def brute_force_uv_gain(model: knowledge.KnowledgeModel, rows: int, cols: int, c
     assert B.kernel is not None
     win, w = B.kernel.window(cell, rows, cols)
     cells = [(r, c) for r in range(rows) for c in range(cols)]
-    joint = np.zeros((cpt_u.shape[0],) + (K,) * len(cells))
+    shape = [cpt_u.shape[0]] + [K] * len(cells)
+    joint: np.ndarray = np.zeros(shape)
     for states in itertools.product(range(K), repeat=len(cells)):
         p_l = math.prod(prior[s] for s in states)
         by_cell = dict(zip(cells, states))
         p_b = sum(wj * cpt_b[:, by_cell[cj]] for cj, wj in zip(win, w))
-        joint[(slice(None),) + states] = p_l * (cpt_u @ p_b)
+        index: tuple[Any, ...] = (slice(None), *states)
+        joint[index] = p_l * (cpt_u @ p_b)
     h0 = len(cells) * _entropy(prior)
     gain = 0.0
     for u in range(joint.shape[0]):

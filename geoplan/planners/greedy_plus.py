@@ -18,7 +18,7 @@ the same criterion (expected gain / cost, the highest wins) but estimates the ga
   (common random numbers: the siblings' estimates share their noise, so their differences,
   which decide the choice, are less noisy).  Missions the compiled rollout does not support
   (the general engine, densities that depend on the target, motions with a cost) are sampled
-  in Python (:func:`geoplan.planners.builtin.expected_gain`).
+  in Python, as the paper's Greedy does.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from knowledge.language import CELL
 
 from ..mission import Mission
 from ..rover import Action, apply_motion
-from ..sensors import Observation
+from ..sensors import Observation, coverage, observe_belief
 from .base import MissionState, PlannerError, register_planner
 
 __all__ = ["GreedyPlusPlanner", "observation_key", "exact_local_gain", "GainEstimator"]
@@ -110,6 +110,23 @@ def exact_local_gain(state: MissionState, sensor: str, cell: tuple[int, int]) ->
     return total
 
 
+def _python_gain(state: MissionState, action: Action, samples: int, rng: np.random.Generator) -> float:
+    """Mean gain (bits) of ``action`` over ``samples`` readings drawn from the belief in Python
+    (as the paper's Greedy estimates it; for missions the compiled rollout does not play)."""
+    m = state.mission
+    pose = apply_motion(state.pose, action.motion)
+    spec = m.sensors[action.sensor] if action.sensor else None
+    if spec is None:
+        return 0.0
+    cov = coverage(spec, pose, state.rmap) if spec.kind == "footprint" else None
+    total = 0.0
+    for _ in range(samples):
+        with state.belief.trial():
+            _, dh = observe_belief(state.belief, state.rmap, spec, pose, rng, update_map=False, cov=cov)
+        total -= dh
+    return total / samples
+
+
 class GainEstimator:
     """Expected gains of a set of actions from one state: one estimate per distinct
     observation, exact for local sensors where possible, otherwise ``samples`` compiled
@@ -134,10 +151,13 @@ class GainEstimator:
 
     def _compiled(self) -> Callable[[int, np.random.Generator], float]:
         if self._run is None:
+            from knowledge.inference import Belief
+
             from . import _rollout
 
             st = self.state
             belief, rmap = st.belief, st.rmap
+            assert isinstance(belief, Belief)  # compiled samples run on the tree engine only (_rollout.supported)
             arr = _rollout.prepare(st.mission, belief, rmap, spare=self._spare)
             S, P, W = belief._S(), belief.plan.arrays, belief._W
             pose, budget = st.pose, float(st.budget)
@@ -177,10 +197,8 @@ class GainEstimator:
     def _sampled(self, a: int) -> float:
         st = self.state
         if not self.compiled:
-            from .builtin import expected_gain
-
             rng = np.random.default_rng([self.seed, 0]) if self.common else self.rng
-            return expected_gain(st, st.mission.actions[a], self.samples, rng)
+            return _python_gain(st, st.mission.actions[a], self.samples, rng)
         run = self._compiled()
         total = 0.0
         if self.common:

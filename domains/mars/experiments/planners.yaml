@@ -13,8 +13,8 @@ pack: ..
 
 policies:
   Greedy: {planner: greedy, options: {samples: 20}}
-  GreedyPlus: {planner: greedy_plus}
-  Lookahead: {planner: lookahead}
+  GreedyPlus: {planner: greedy_plus, options: {samples: 32}}
+  Lookahead: {planner: lookahead, options: {samples: 32, depth: 3}}
 
 budgets: [50, 70, 100]
 trials: 50
