@@ -326,7 +326,7 @@ def _planner_engines() -> list:
     of the scaled-down mission: under ``-m slow``)."""
     out = [pytest.param(p, "auto", id=f"{p}-auto") for p in available_planners()]
     for p in available_planners():
-        marks = [pytest.mark.slow] if p in ("greedy", "mcts") else []
+        marks = [pytest.mark.slow] if p in ("greedy", "mcts", "greedy_plus", "lookahead") else []
         out.append(pytest.param(p, "cluster", id=f"{p}-cluster", marks=marks))
     return out
 

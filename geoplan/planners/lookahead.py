@@ -46,8 +46,8 @@ class LookaheadPlanner:
 
     name = "lookahead"
 
-    def __init__(self, mission: Mission, rng: np.random.Generator, samples: int = 32, depth: int = 3,
-                 discount: float = 1.0, exact: bool = True, common_random: bool = True, compiled: bool = True,
+    def __init__(self, mission: Mission, rng: np.random.Generator, samples: int = 32, exact: bool = True,
+                 common_random: bool = True, compiled: bool = True, depth: int = 3, discount: float = 1.0,
                  prior_rate: float | None = None) -> None:
         if samples < 1:
             raise PlannerError("lookahead needs at least 1 sample per action")
