@@ -9,7 +9,6 @@ with every spatial CPT expanded per docs/model.md section 5.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -21,9 +20,10 @@ if TYPE_CHECKING:  # pragma: no cover - pgmpy is imported where a network is bui
     from pgmpy.factors.discrete import TabularCPD
     from pgmpy.models import DiscreteBayesianNetwork
 
+    from .language import KnowledgeModel, Variable
+
 from .errors import ExpansionTooLarge, KnowledgeError
-from .language import CELL, KnowledgeModel, Variable
-from .names import count_node_name, node_name
+from .names import CELL, count_node_name, node_name
 
 __all__ = ["template_network", "TiledNetwork", "expand_kernel_table", "MAX_CPD_ENTRIES", "MAX_TOTAL_ENTRIES"]
 
@@ -259,14 +259,10 @@ class TiledNetwork:
         weight : ndarray of float64, shape (rows * cols, W)
             The normalised weights, 0 on padding.
         """
-        wins = [self.window(variable, cell) for cell in self.cells]
-        width = max(len(cells) for cells, _ in wins)
-        index = -np.ones((len(wins), width), dtype=np.int64)
-        weight = np.zeros((len(wins), width))
-        for i, (cells, w) in enumerate(wins):
-            index[i, : len(cells)] = [r * self.cols + c for r, c in cells]
-            weight[i, : len(cells)] = w
-        return index, weight
+        k = self.model.variables[variable].kernel
+        if k is None:
+            return np.arange(self.rows * self.cols, dtype=np.int64)[:, None], np.ones((self.rows * self.cols, 1))
+        return k.window_arrays(self.rows, self.cols)
 
     def copies(self) -> list[tuple[str, str, tuple[int, int], int | None, int]]:
         """Every node of the expanded network: (name, variable, cell, instance, reading)."""
