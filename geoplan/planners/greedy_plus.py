@@ -29,7 +29,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from knowledge.language import CELL
+from knowledge.names import CELL
 
 from ..mission import Mission
 from ..rover import Action, apply_motion

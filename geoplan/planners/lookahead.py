@@ -13,8 +13,10 @@ that starts with it:
   estimated as ``rate`` times its *coverage value*, the summed normalised entropy of the
   location cells over the sub-cells in view that neither the map nor an earlier view of the
   path has searched; later steps are discounted by ``discount`` per step;
-- ``rate`` (bits per unit of coverage value) is fitted on the mission so far: least squares
-  through the origin of every sampled footprint gain against its coverage value;
+- ``rate`` (bits per unit of coverage value) is fitted at each decision: least squares
+  through the origin of the first step's sampled footprint gains against their coverage
+  values (nothing is carried from one decision to the next, so a decision depends on the
+  state and the decision's generator only, as the on-board loop needs);
 - ``C(a)`` is the continuation's cost (``depth`` times the cheapest footprint action's cost,
   capped by the budget left after ``a``): with costs in the denominator, a dear sensor
   competes with the cheap one by gain per cost over the whole path, Greedy's criterion
@@ -62,9 +64,6 @@ class LookaheadPlanner:
         self.common = bool(common_random)
         self.compiled = bool(compiled)
         self.prior_rate = prior_rate
-        # the fit of gain against coverage value: sums of f * g and f * f
-        self._fg = 0.0
-        self._ff = 0.0
         acts = mission.actions
         self._turn = np.array([a.motion.turn for a in acts], dtype=np.int64)
         self._adv = np.array([a.motion.advance for a in acts], dtype=np.int64)
@@ -110,15 +109,18 @@ class LookaheadPlanner:
             if self._use[a]:
                 p = apply_motion(state.pose, m.actions[a].motion)
                 values[a] = float(_coverage.view_value(p.x, p.y, p.heading, self._fps[a], searched, weight, sub))
+        # the rate: least squares through the origin of this decision's sampled gains against
+        # their coverage values (nothing carried between decisions: plan changes no state)
         seen: set[tuple] = set()
+        fg = ff = 0.0
         for a, f in values.items():
             key = observation_key(m, state, a)
             if key in seen:
                 continue
             seen.add(key)
-            self._fg += f * gains[a]
-            self._ff += f * f
-        rate = self._fg / self._ff if self._ff > 0 else (self.prior_rate or 0.0)
+            fg += f * gains[a]
+            ff += f * f
+        rate = max(fg / ff, 0.0) if ff > 0 else (self.prior_rate or 0.0)
         self.last_rate = rate
         best, best_score = avail[0], -math.inf
         self.last_scores = []

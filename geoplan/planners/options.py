@@ -129,7 +129,7 @@ GREEDY_PLUS = (
 LOOKAHEAD = GREEDY_PLUS + (
     Option("depth", int, 3, "footprint actions looked ahead after the first (0: greedy_plus)", low=0, high=8),
     Option("discount", float, 1.0, "weight of each further look-ahead step", low=0, high=1),
-    Option("prior_rate", float, None, "bits per unit of coverage value before any sample (null: 0)", low=0,
+    Option("prior_rate", float, None, "bits per unit of coverage value when no footprint view is sampled (null: 0)", low=0,
            nullable=True),
 )
 #: the built-in planners and what they do

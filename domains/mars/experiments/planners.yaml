@@ -7,14 +7,14 @@ name: planners
 description: >-
   The paper's Greedy (20 Python samples per action) against greedy_plus (duplicate views
   read once, exact local gains, 32 compiled common-random-number samples per view) and
-  lookahead (information rate of the best 1 + 3 step path), 50 paired seeds at budgets
+  lookahead (information rate of the best 1 + 2 step path), 50 paired seeds at budgets
   50, 70 and 100 on the Mars pack.
 pack: ..
 
 policies:
   Greedy: {planner: greedy, options: {samples: 20}}
   GreedyPlus: {planner: greedy_plus, options: {samples: 32}}
-  Lookahead: {planner: lookahead, options: {samples: 32, depth: 3}}
+  Lookahead: {planner: lookahead, options: {samples: 32, depth: 2}}
 
 budgets: [50, 70, 100]
 trials: 50
