@@ -218,14 +218,14 @@ class GreedyPlusPlanner:
     name = "greedy_plus"
 
     def __init__(self, mission: Mission, rng: np.random.Generator, samples: int = 32, exact: bool = True,
-                 common_random: bool = True, compiled: bool = True) -> None:
+                 common: bool = True, compiled: bool = True) -> None:
         if samples < 1:
             raise PlannerError("greedy_plus needs at least 1 sample per action")
         self.mission = mission
         self.rng = rng
         self.samples = int(samples)
         self.exact = bool(exact)
-        self.common = bool(common_random)
+        self.common = bool(common)
         self.compiled = bool(compiled)
         self.last_scores: list[tuple[str, float]] = []
         self.last_evaluations = 0

@@ -49,7 +49,7 @@ class LookaheadPlanner:
     name = "lookahead"
 
     def __init__(self, mission: Mission, rng: np.random.Generator, samples: int = 32, exact: bool = True,
-                 common_random: bool = True, compiled: bool = True, depth: int = 3, discount: float = 1.0,
+                 common: bool = True, compiled: bool = True, depth: int = 2, discount: float = 1.0,
                  prior_rate: float | None = None) -> None:
         if samples < 1:
             raise PlannerError("lookahead needs at least 1 sample per action")
@@ -61,7 +61,7 @@ class LookaheadPlanner:
         self.depth = int(depth)
         self.discount = float(discount)
         self.exact = bool(exact)
-        self.common = bool(common_random)
+        self.common = bool(common)
         self.compiled = bool(compiled)
         self.prior_rate = prior_rate
         acts = mission.actions

@@ -123,11 +123,11 @@ MCTS = (
 GREEDY_PLUS = (
     Option("samples", int, 32, "compiled samples per distinct footprint view (local sensors: exact)", low=1),
     Option("exact", bool, True, "exact expected gain of local sensors by enumerating their outcomes"),
-    Option("common_random", bool, True, "sample j of every action from the same seed (common random numbers)"),
+    Option("common", bool, True, "sample j of every action from the same seed (common random numbers)"),
     Option("compiled", bool, True, "sample footprint views compiled (numba) where the mission allows"),
 )
 LOOKAHEAD = GREEDY_PLUS + (
-    Option("depth", int, 3, "footprint actions looked ahead after the first (0: greedy_plus)", low=0, high=8),
+    Option("depth", int, 2, "footprint actions looked ahead after the first (0: greedy_plus)", low=0, high=8),
     Option("discount", float, 1.0, "weight of each further look-ahead step", low=0, high=1),
     Option("prior_rate", float, None, "bits per unit of coverage value when no footprint view is sampled (null: 0)", low=0,
            nullable=True),
