@@ -56,16 +56,23 @@ def main() -> None:
             print(f"| {b:g} | {base_name} | {len(trials)} | {xm:.2f} | {ym:.2f} | {xm / ym:.3f} | {dm:+.2f} +/- {se:.2f} "
                   f"| {wins}/{len(trials)} | {p:.2g} | {da:+.2f} +/- {sea:.2f} | {pa:.2g} | {cpu_best:.2f} | {cpu_base:.2f} |")
     print()
-    print("| policy | budget | N | information gain mean (sd) | accuracy mean (sd) | CPU s / mission | plan wall ms / decision |")
-    print("|---|---|---|---|---|---|---|")
+    print("| policy | budget | N | information gain mean (sd) | accuracy mean (sd) | CPU s / mission | plan wall ms / decision "
+          "| budget share by sensor |")
+    print("|---|---|---|---|---|---|---|---|")
     for (name, b), done in sorted(by.items(), key=lambda kv: (kv[0][1], kv[0][0])):
         rs = list(done.values())
         g = np.array([r["information_gain"] for r in rs])
         a = np.array([r["accuracy"] for r in rs])
         cpu = np.mean([r["cpu_seconds"] for r in rs])
         ms = 1000 * sum(r["plan_seconds"] for r in rs) / sum(r["steps"] for r in rs)
+        spent: dict[str, float] = defaultdict(float)
+        for r in rs:
+            for sensor, v in r["spent"].items():
+                spent[sensor] += v
+        total = sum(spent.values()) or 1.0
+        share = ", ".join(f"{k} {v / total:.0%}" for k, v in sorted(spent.items()))
         print(f"| {name} | {b:g} | {len(g)} | {g.mean():.2f} ({g.std(ddof=1) if len(g) > 1 else 0:.2f}) "
-              f"| {a.mean():.2f} ({a.std(ddof=1) if len(a) > 1 else 0:.2f}) | {cpu:.2f} | {ms:.1f} |")
+              f"| {a.mean():.2f} ({a.std(ddof=1) if len(a) > 1 else 0:.2f}) | {cpu:.2f} | {ms:.1f} | {share} |")
 
 
 if __name__ == "__main__":
