@@ -146,3 +146,6 @@ class GreedyPlanner:
 register_planner("random", RandomPlanner)
 register_planner("fixed", FixedPlanner)
 register_planner("greedy", GreedyPlanner)
+
+# the stronger planners live in modules of their own and register themselves
+from . import greedy_plus, lookahead  # noqa: E402,F401
