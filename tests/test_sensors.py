@@ -348,7 +348,8 @@ def test_observe_belief_with_the_map_adds_the_sampled_rocks(mars: knowledge.Know
 
 
 def test_sampled_rock_counts_follow_the_density(mars: knowledge.KnowledgeModel) -> None:
-    # 24 fresh sub-cells with density 0.01: the number of sampled rocks is Binomial(24, 0.01)
+    # 24 fresh sub-cells with the pack's density p: the number of sampled rocks is Binomial(24, p)
+    p = float(mars.plates["rock"].density.probability[0])
     belief, rmap = Belief(mars, 3, 4), RoverMap(3, 4, SUB)
     rng = np.random.default_rng(2)
     counts = []
@@ -356,5 +357,5 @@ def test_sampled_rock_counts_follow_the_density(mars: knowledge.KnowledgeModel) 
         with belief.trial():
             obs, _ = observe_belief(belief, rmap, CAMERA, POSE, rng, update_map=False)
         counts.append(len(obs.instances))
-    mean, sd = 24 * 0.01, np.sqrt(24 * 0.01 * 0.99 / 2000)
+    mean, sd = 24 * p, np.sqrt(24 * p * (1 - p) / 2000)
     assert abs(np.mean(counts) - mean) < 5 * sd

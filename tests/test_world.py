@@ -156,14 +156,15 @@ def test_without_regions_the_target_is_drawn_cell_by_cell(mars: knowledge.Knowle
 # -- rocks ---------------------------------------------------------------------------------
 def test_rock_density(worlds: list[World], mars_yaml: dict) -> None:
     p = mars_yaml["plates"]["rock"]["density"]["probability"]
-    assert p == 0.01
+    assert p == 0.005  # the pack's README: 2 rocks per cell
     n_sub = ROWS * COLS * 20 * 20
+    per_cell_mean, per_cell_sd = 400 * p, np.sqrt(400 * p * (1 - p))
     for w in worlds:
         n = len(w.instances["rock"].pos)
-        # Binomial(640000, 0.01): mean 6400 (4 rocks per cell), sd 79.6
+        # Binomial(n_sub, p): with p = 0.005, 2 rocks per cell on average
         mean, sd = n_sub * p, np.sqrt(n_sub * p * (1 - p))
         assert abs(n - mean) <= 5 * sd, n
-        assert abs(n / (ROWS * COLS) - 4.0) < 0.25
+        assert abs(n / (ROWS * COLS) - per_cell_mean) < 0.25
     # the density does not depend on L: rocks per cell are alike in every class
     w = worlds[0]
     per_cell = np.zeros((ROWS, COLS))
@@ -171,7 +172,7 @@ def test_rock_density(worlds: list[World], mars_yaml: dict) -> None:
     for l in range(3):
         cells = per_cell[w.truth("L") == l]
         if cells.size >= 64:
-            assert abs(cells.mean() - 4.0) <= 5 * 2.0 / np.sqrt(cells.size)
+            assert abs(cells.mean() - per_cell_mean) <= 5 * per_cell_sd / np.sqrt(cells.size)
 
 
 def _homogeneous_window(L: np.ndarray, r: int, c: int) -> bool:
