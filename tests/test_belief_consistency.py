@@ -276,20 +276,17 @@ def test_reading_order_does_not_matter(four: Mission, source: str) -> None:
 
 
 # -- 3. exact inference, step by step ----------------------------------------------------------
-LOOPY_ERROR = pytest.mark.xfail(strict=True, reason=(
-    "loopy BP's own error: the converged fixed point (unique here: a refine from random messages ends within "
-    "1e-9 of it, and both engines agree to 1e-9) is 0.008 from exact marginals and overstates one step's gain "
-    "by 0.02-0.035 bits. Of 20 seeds each (budget 20 at 2x2, 14 at 3x3), steps beyond 0.01 bits: 2x2 random "
-    "0, 2x2 greedy 2 (seeds 8, 12), 3x3 random 4 (6, 8, 15, 19), 3x3 greedy 6 (2, 6, 8, 12, 13, 19); max 0.0355. "
-    "Reproduce: the 3x3 mission here, run_mission(mission, 'random', seed=6): step 3 (right45+camera) logs "
-    "+0.8986 bits, variable elimination gives +0.8632"))
-
-
+# Loopy BP's own error: on pack 1.0.0 the converged fixed point of some of these small missions
+# was 0.008 from exact marginals and overstated one step's gain by 0.02-0.035 bits (of 20 seeds
+# each, steps beyond 0.01 bits: 2x2 greedy seeds 8, 12; 3x3 random 6, 8, 15, 19; 3x3 greedy 2, 6,
+# 8, 12, 13, 19), and the three cases below marked 3-random-6 and 2-greedy-8 were expected
+# failures.  On pack 1.1.0 (narrower B kernel, wider R kernel, fewer rocks) the same seeds stay
+# within 0.0045 bits, so they are ordinary cases; the error is a property of loopy BP and may
+# appear on other worlds.
 @pytest.mark.parametrize("n,planner,seed,engine", [
     (2, "greedy", 0, "auto"), (2, "random", 1, "auto"), (2, "random", 2, "auto"), (3, "greedy", 0, "auto"),
     (3, "random", 3, "auto"), (2, "greedy", 5, "cluster"), (3, "random", 7, "cluster"),
-    pytest.param(3, "random", 6, "auto", marks=LOOPY_ERROR), pytest.param(3, "random", 6, "cluster", marks=LOOPY_ERROR),
-    pytest.param(2, "greedy", 8, "auto", marks=LOOPY_ERROR)])
+    (3, "random", 6, "auto"), (3, "random", 6, "cluster"), (2, "greedy", 8, "auto")])
 def test_logged_gain_matches_exact_inference(mars_pack: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                              n: int, planner: str, seed: int, engine: str) -> None:
     mission = grid_mission(mars_pack, tmp_path, n, budget=20 if n == 2 else 14)
