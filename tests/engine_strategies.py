@@ -644,7 +644,7 @@ WORLD_INSTANCES = (1, 3)
 #: sub-grid the world is drawn on (the mission's, which the density assumes), and the
 #: probability that a cell reading is taken in a cell (default 1).
 WORLD_MODELS: dict[str, tuple[str, int, dict[str, float]]] = {
-    "mars": ("domains/mars", 20, {}),                 # 0.01 x 20 x 20 = 4 rocks per cell
+    "mars": ("domains/mars", 20, {}),                 # 0.005 x 20 x 20 = 2 rocks per cell
     "plant": ("benchmarks/models/plant.yaml", 10, {}),  # 0.04 x 10 x 10 = 4 plants per cell
     "landcover": ("benchmarks/models/landcover.yaml", 1, {"Z_cover": 0.25}),  # probe in 1 cell of 4
 }

@@ -368,10 +368,10 @@ def test_reuse_tree_lives_only_in_simulate(mars_pack: Path, tmp_path: Path, caps
 
 
 def _other_knowledge(mars_pack: Path, tmp: Path) -> Path:
-    """The Mars mission with the rock density 0.011 instead of 0.01 (same name)."""
+    """The Mars mission with the rock density 0.0055 instead of the pack's 0.005 (same name)."""
     knowledge = (mars_pack / "knowledge.yaml").read_text(encoding="utf-8")
-    assert "probability: 0.01\n" in knowledge
-    (tmp / "other.knowledge.yaml").write_text(knowledge.replace("probability: 0.01\n", "probability: 0.011\n"),
+    assert "probability: 0.005\n" in knowledge
+    (tmp / "other.knowledge.yaml").write_text(knowledge.replace("probability: 0.005\n", "probability: 0.0055\n"),
                                               encoding="utf-8")
     text = mission_text(mars_pack, "{x: 5, y: 5, heading: 0}").replace(str(mars_pack / "knowledge.yaml"),
                                                                         str(tmp / "other.knowledge.yaml"))
