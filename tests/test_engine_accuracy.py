@@ -32,8 +32,9 @@ from knowledge.inference.cluster_plan import ClusterPlan
 REPO = Path(__file__).resolve().parent.parent
 
 #: 1.5 x the largest |error| measured at 2 x 2 over the benchmark's 20 worlds, rounded up:
-#: mars 0.0433, plant 0.0014, landcover 0.0016 (docs/engine-accuracy.md).
-BOUNDS = {"mars": 0.066, "plant": 0.0021, "landcover": 0.0024}
+#: mars 0.00496 (pack 1.1.0, world [2, 18]; it was 0.0433 with pack 1.0.0), plant 0.0014,
+#: landcover 0.0016 (docs/engine-accuracy.md).
+BOUNDS = {"mars": 0.0075, "plant": 0.0021, "landcover": 0.0024}
 #: The world seeds checked here (the benchmark uses [2, 0] .. [2, 19]).
 SEEDS = range(1000, 1006)
 
@@ -80,7 +81,7 @@ def test_the_engine_keeps_the_fixed_point_it_reaches() -> None:
     riverbed = {"Z_colour": 2, "Z_size": 0, "Z_circularity": 2}
     crater = {"Z_colour": 1, "Z_size": 2, "Z_circularity": 0}
     held = ClusterBelief(model, 2, 2)
-    for k in range(16):
+    for k in range(32):  # 32 rocks: with pack 1.1.0's wider rock kernel, 16 have one fixed point only
         i = held.add_instance("rock", (0, 0))
         held.update_view((0, 0), riverbed if k % 2 == 0 else crater, instance=i)
     before = held.marg.copy()
