@@ -1,15 +1,16 @@
 """Regenerate the figures of docs/figures.md and docs/mission.md (docs/img/).
 
-Run:  python benchmarks/docs_figures.py [--only mars,landcover,networks]
+Run:  python benchmarks/docs_figures.py [--only mars,agriculture,networks,agriculture-network]
 
 - the Mars pack: ``geoplan simulate mars --planner greedy --seed 1 --figures all`` (the
   mission of docs/mission.md), written as ``docs/img/mission-<figure>.png`` and
   ``docs/img/mission-belief.gif``;
-- the landcover benchmark model (benchmarks/models/landcover-mission.yaml):
-  ``geoplan simulate benchmarks/models/landcover-mission.yaml --planner greedy --seed 1
-  --figures all``, written as ``docs/img/landcover-<figure>.png`` and ``landcover-belief.gif``;
-- the template networks (``geoplan show``) of Mars, landcover and plant, and the
-  conventions figure of docs/mission.md.
+- the agriculture pack (domains/agriculture): ``geoplan simulate agriculture --planner greedy
+  --seed 1 --figures all``, written as ``docs/img/agriculture-<figure>.png`` and
+  ``docs/img/agriculture-belief.gif``;
+- the template networks (``geoplan show``) of the Mars pack, the agriculture pack and the
+  plant benchmark model, and the conventions figure of docs/mission.md (part ``networks``;
+  part ``agriculture-network`` draws the agriculture pack's network alone).
 
 Every figure comes from the command named; nothing is edited by hand.
 """
@@ -26,9 +27,9 @@ ROOT = Path(__file__).resolve().parent.parent
 IMG = ROOT / "docs" / "img"
 RUNS = {
     "mars": ("mars", "mission"),
-    "landcover": (str(ROOT / "benchmarks" / "models" / "landcover-mission.yaml"), "landcover"),
+    "agriculture": ("agriculture", "agriculture"),
 }
-NETWORKS = {"mars": "mars-network.png", str(ROOT / "benchmarks" / "models" / "landcover.yaml"): "landcover-network.png",
+NETWORKS = {"mars": "mars-network.png", "agriculture": "agriculture-network.png",
             str(ROOT / "benchmarks" / "models" / "plant.yaml"): "plant-network.png"}
 
 
@@ -37,9 +38,14 @@ def main(argv: list[str] | None = None) -> int:
     from geoplan.report import FIGURE_FILES
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", default="mars,landcover,networks", help="comma-separated parts to draw")
+    ap.add_argument("--only", default="mars,agriculture,networks",
+                    help="comma-separated parts to draw: mars, agriculture, networks (every network and the "
+                         "conventions figure), agriculture-network (that network alone)")
     args = ap.parse_args(argv)
     parts = set(args.only.split(","))
+    known = set(RUNS) | {"networks", "agriculture-network"}
+    if parts - known:
+        ap.error(f"unknown part(s) {', '.join(sorted(parts - known))}; choose from {', '.join(sorted(known))}")
     IMG.mkdir(parents=True, exist_ok=True)
     for part, (source, prefix) in RUNS.items():
         if part not in parts:
@@ -54,11 +60,14 @@ def main(argv: list[str] | None = None) -> int:
                 target = IMG / (f"{prefix}-{file}" if name != "animation" else f"{prefix}-belief.gif")
                 shutil.copyfile(out / file, target)
                 print(f"wrote {target.relative_to(ROOT)}")
-    if "networks" in parts:
+    if "networks" in parts or "agriculture-network" in parts:
         for source, file in NETWORKS.items():
+            if "networks" not in parts and source != "agriculture":
+                continue
             status = geoplan(["show", source, "-o", str(IMG / file), "--force"])
             if status:
                 return status
+    if "networks" in parts:
         from geoplan.plots.mission import plot_conventions
 
         plot_conventions(IMG / "conventions.png")

@@ -1,8 +1,10 @@
 """Figures fit for a talk: every legend, label, title and colour bar inside the canvas, no
 two text boxes on each other (bounding boxes from matplotlib's renderer after a draw), on the
 Mars pack (and a variant with long class names), on the plant model with two targets and long
-reading names (probes N_probe, M_probe), and on the landcover model; the error map marks
-exactly the cells whose most probable class is not the true one."""
+reading names (probes N_probe, M_probe), on the landcover model and on a small agriculture
+pack mission (plants, imperfect detection, travel costs); the error map marks exactly the
+cells whose most probable class is not the true one; no link of a template network runs
+through a node other than its own two."""
 
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ from missions import MARS_MOTIONS, mars_text
 
 REPO = Path(__file__).resolve().parent.parent
 MODELS = REPO / "benchmarks" / "models"
+PACKS = REPO / "domains"
 LONG = {"desert": "wind_blown_desert_plain", "riverbed": "ancient_fluvial_riverbed", "crater": "impact_crater_floor"}
 FIGURES = ["truth_figure", "belief_figure", "errors_figure", "metrics_figure", "sensors_figure"]
 
@@ -72,7 +75,20 @@ def _landcover_mission(folder: Path) -> Path:
     return folder / "mission.yaml"
 
 
-@pytest.fixture(scope="module", params=["mars", "long-names", "plant", "landcover"])
+def _agriculture_mission(folder: Path) -> Path:
+    """The agriculture pack's mission on 6 x 6 cells with a budget of 9: a few views and a probe."""
+    text = (PACKS / "agriculture" / "mission.yaml").read_text(encoding="utf-8")
+    text = text.replace("knowledge: knowledge.yaml", f"knowledge: {PACKS / 'agriculture' / 'knowledge.yaml'}")
+    text = re.sub(r"grid:\n  rows: \d+\n  cols: \d+", "grid:\n  rows: 6\n  cols: 6", text)
+    text = re.sub(r"regions: \{rows: \d+, cols: \d+\}", "regions: {rows: 3, cols: 3}", text)
+    text = re.sub(r"start: random", "start: {x: 1, y: 1, heading: 0}", text)
+    text = re.sub(r"budget: \d+", "budget: 9", text)
+    assert "rows: 6" in text and "budget: 9" in text and "heading: 0" in text
+    (folder / "mission.yaml").write_text(text, encoding="utf-8")
+    return folder / "mission.yaml"
+
+
+@pytest.fixture(scope="module", params=["mars", "long-names", "plant", "landcover", "agriculture"])
 def result(request: pytest.FixtureRequest, mars_pack: Path, tmp_path_factory: pytest.TempPathFactory):
     tmp = tmp_path_factory.mktemp(request.param)
     planner, options = "greedy", {"samples": 3}
@@ -92,6 +108,9 @@ def result(request: pytest.FixtureRequest, mars_pack: Path, tmp_path_factory: py
         planner, options = "fixed", {}
     elif request.param == "plant":
         path = _plant_pack(tmp)
+        planner, options = "fixed", {}
+    elif request.param == "agriculture":
+        path = _agriculture_mission(tmp)  # the fixed scouting pattern: camera views and a probe
         planner, options = "fixed", {}
     else:
         path = _landcover_mission(tmp)
@@ -214,11 +233,41 @@ def test_template_figures_keep_kernel_labels_apart(tmp_path: Path, mars_pack: Pa
 
     from geoplan.plots.network import network_figure
 
-    for path in (mars_pack / "knowledge.yaml", MODELS / "plant.yaml", MODELS / "landcover.yaml"):
+    for path in (mars_pack / "knowledge.yaml", MODELS / "plant.yaml", MODELS / "landcover.yaml",
+                 PACKS / "agriculture" / "knowledge.yaml"):
         fig = network_figure(load(path))
         _check_layout(fig, path.name)
         kernel_labels = [t for t in fig.axes[0].texts if t.get_text().startswith("kernel")]
         assert kernel_labels, path
+
+
+@pytest.mark.parametrize("source", ["mars", "plant", "agriculture"])
+def test_template_links_run_through_no_other_node(source: str, mars_pack: Path) -> None:
+    """A link drawn through a node reads as a link from that node (agriculture's N -> Height
+    once ran through Leaf): every point of every drawn arrow lies outside every node, but
+    for its two ends, which sit on its own nodes' outlines."""
+    from matplotlib.patches import Ellipse, FancyArrowPatch
+
+    from knowledge import load
+
+    from geoplan.plots.network import network_figure
+
+    path = {"mars": mars_pack / "knowledge.yaml", "plant": MODELS / "plant.yaml",
+            "agriculture": PACKS / "agriculture" / "knowledge.yaml"}[source]
+    ax = network_figure(load(path)).axes[0]
+    nodes = [(np.array(e.center), np.array([e.width, e.height]) / 2) for e in ax.patches
+             if isinstance(e, Ellipse)]
+    # the links (drawn along a path); the legend's glyph arrows are drawn between two points
+    arrows = [a for a in ax.patches if isinstance(a, FancyArrowPatch)
+              and getattr(a, "_path_original", None) is not None]
+    assert len(arrows) == sum(len(v.parents) for v in load(path).variables.values())
+    t = np.linspace(0.0, 1.0, 200)[:, None]
+    for arrow in arrows:
+        (p0, p1, p2) = np.asarray(getattr(arrow, "_path_original").vertices)  # the path drawn
+        pts = (1 - t) ** 2 * p0 + 2 * (1 - t) * t * p1 + t**2 * p2
+        for centre, half in nodes:
+            inside = (((pts - centre) / half) ** 2).sum(axis=1) < 0.95
+            assert not inside.any(), (source, p0, p2, centre)
 
 
 def test_simulate_help_lists_every_figure_and_figures_selects_a_subset(tmp_path: Path, capsys) -> None:

@@ -418,6 +418,8 @@ def grid_links(model: KnowledgeModel, rows: int, cols: int) -> list[KernelLink]:
 _BENDS = (0.0, 0.12, -0.12, 0.25, -0.25, 0.4, -0.4, 0.6, -0.6)
 #: Largest distance (inches) between the middle of a bent link and the straight line.
 _MAX_BOW = 0.8
+#: Wider bends, tried only when every bend within ``_MAX_BOW`` runs through a node.
+_WIDE_BENDS = (0.12, -0.12, 0.18, -0.18, 0.25, -0.25, 0.32, -0.32, 0.4, -0.4)
 
 
 def _control(start: tuple[float, float], end: tuple[float, float], rad: float) -> tuple[float, float]:
@@ -455,7 +457,9 @@ def bend(start: tuple[float, float], end: tuple[float, float], obstacles: Sequen
 
     Points of the link inside ``ends`` (the outlines of its own two nodes) do not count; of
     the bends that cross equally few obstacles the straightest wins.  A long link is bent
-    at most ``_MAX_BOW`` inches away from the straight line.
+    at most ``_MAX_BOW`` inches away from the straight line, unless every such bend runs
+    through a node: then a wider bend that clears every node is taken if there is one (a
+    link drawn through a node would read as a link from that node).
     """
     import numpy as np
 
@@ -465,19 +469,26 @@ def bend(start: tuple[float, float], end: tuple[float, float], obstacles: Sequen
     half = np.array([o.size for o in obstacles]) / 2
     round_ = np.array([o.ellipse for o in obstacles])
     length = math.dist(start, end)
-    best, best_hits = 0.0, None
-    for rad in _BENDS:
-        if abs(rad) * length / 2 > _MAX_BOW:
-            continue
+
+    def hits(rad: float) -> int:
         pts = _arc_points(start, end, rad)
         pts = pts[[not any(e.inside(x, y) for e in ends) for x, y in pts]]
         d = (pts[:, None, :] - centre[None, :, :]) / half[None, :, :]  # (points, obstacles, 2)
         inside = np.where(round_[None, :], (d**2).sum(axis=2) < 1.0, np.abs(d).max(axis=2) < 1.0)
-        hits = int(inside.any(axis=0).sum())
-        if best_hits is None or hits < best_hits:
-            best, best_hits = rad, hits
-        if hits == 0:
-            break
+        return int(inside.any(axis=0).sum())
+
+    best, best_hits = 0.0, None
+    for rad in _BENDS:
+        if abs(rad) * length / 2 > _MAX_BOW:
+            continue
+        n = hits(rad)
+        if best_hits is None or n < best_hits:
+            best, best_hits = rad, n
+        if n == 0:
+            return best
+    for rad in _WIDE_BENDS:
+        if abs(rad) * length / 2 > _MAX_BOW and hits(rad) == 0:
+            return rad
     return best
 
 
