@@ -143,7 +143,10 @@ class GainEstimator:
         self.common = common
         self.rng = rng
         self.seed = int(rng.integers(0, 2**63 - 1))
-        self.compiled = compiled and _rollout.supported(state.mission, state.belief)
+        # the compiled samples call the tree engine's rollout (_rollout.rollout); on the general
+        # engine the samples are drawn in Python
+        self.compiled = (compiled and getattr(state.belief, "engine", "") == "tree"
+                         and _rollout.supported(state.mission, state.belief))
         self._run: Callable[[int, np.random.Generator], float] | None = None
         self._spare = spare
         self.cache: dict[tuple, float] = {}
@@ -157,7 +160,7 @@ class GainEstimator:
 
             st = self.state
             belief, rmap = st.belief, st.rmap
-            assert isinstance(belief, Belief)  # compiled samples run on the tree engine only (_rollout.supported)
+            assert isinstance(belief, Belief)  # compiled samples run on the tree engine only (see __init__)
             arr = _rollout.prepare(st.mission, belief, rmap, spare=self._spare)
             S, P, W = belief._S(), belief.plan.arrays, belief._W
             pose, budget = st.pose, float(st.budget)
