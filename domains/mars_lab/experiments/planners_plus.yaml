@@ -1,12 +1,11 @@
-# The stronger Greedy (greedy_plus) and the non-myopic lookahead beside the paper's Greedy,
+# The stronger Greedy (greedy_plus) against the non-myopic lookahead (the paper's Greedy is in planners.yaml, same seeds),
 # 20 paired trials, the budget of planners.yaml (docs/planners.md, "Other packs").  Run:
 #   geoplan experiment mars_lab:planners_plus -o out/mars_lab_planners_plus
 geoplan-experiment: 1
 name: mars-lab-planners-plus
-description: greedy, greedy_plus and lookahead on the mars_lab pack, 20 paired trials.
+description: greedy_plus and lookahead on the mars_lab pack, 20 paired trials.
 pack: ..
 policies:
-  Greedy: {planner: greedy, options: {samples: 20}}
   GreedyPlus: {planner: greedy_plus}
   Lookahead: {planner: lookahead}
 budgets: [30]
