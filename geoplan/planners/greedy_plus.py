@@ -58,6 +58,12 @@ def observation_key(mission: Mission, state: MissionState, a: int) -> tuple:
     return (action.sensor, pose.x, pose.y, pose.heading)
 
 
+def gain_rate(gain: float, cost: float) -> float:
+    """Information per unit of budget, the score both planners maximise: an action that costs
+    nothing is worth infinitely much if it gains anything, and nothing otherwise."""
+    return gain / cost if cost > 0 else (math.inf if gain > 0 else 0.0)
+
+
 def _local_reads(mission: Mission, sensor: str) -> list[str]:
     model = mission.model
     return [r for r in model.sensors[mission.sensors[sensor].reads].readings if model.variables[r].plate == CELL]
@@ -244,7 +250,7 @@ class GreedyPlusPlanner:
         for a in avail:
             cost = m.cost(m.actions[a])
             g = est.gain(a)
-            score = g / cost if cost > 0 else (math.inf if g > 0 else 0.0)
+            score = gain_rate(g, cost)
             self.last_scores.append((m.actions[a].name, score))
             if score > best_score:
                 best, best_score = a, score

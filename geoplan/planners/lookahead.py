@@ -38,7 +38,7 @@ from ..mission import Mission
 from ..rover import Action, apply_motion
 from ..sensors import Observation
 from .base import MissionState, PlannerError, register_planner
-from .greedy_plus import GainEstimator, observation_key
+from .greedy_plus import GainEstimator, gain_rate, observation_key
 
 __all__ = ["LookaheadPlanner"]
 
@@ -147,7 +147,7 @@ class LookaheadPlanner:
                     work.reshape(-1)[undo] = False
             c_path = cost + depth * self._step_cost
             g = gains[a] + v
-            score = g / c_path if c_path > 0 else (math.inf if g > 0 else 0.0)
+            score = gain_rate(g, c_path)
             self.last_scores.append((action.name, score))
             if score > best_score:
                 best, best_score = a, score
