@@ -22,7 +22,7 @@ from geoplan.planners.greedy_plus import GainEstimator, GreedyPlusPlanner, exact
 from geoplan.rover import Pose, apply_motion
 from geoplan.sensors import RoverMap
 from geoplan.simulate import run_mission
-from knowledge.inference import Belief
+from knowledge.inference import Belief, new_belief
 
 from test_planners import P_B, PRIOR, _exact_scores, gain_outcomes, mean_sd, tiny_mission, tiny_state
 
@@ -156,7 +156,9 @@ def test_coverage_values_match_the_footprint_geometry(mars_pack: Path) -> None:
     for pose in [Pose(20, 20, h) for h in range(8)] + [Pose(0, 0, 4), Pose(39, 39, 7), Pose(17, 16, 1)]:
         want, _ = _python_view(pose, mission, searched, weight)
         assert view_value(pose.x, pose.y, pose.heading, arr, searched, weight, sub) == pytest.approx(want, abs=1e-9)
-    # the best two-step continuation against enumeration in Python
+    # the best two-step continuation against enumeration in Python: with one cost per action
+    # the largest discounted value, charged two steps; with unequal costs (and a budget that
+    # rules out the dearest pairs) the path of the best rate (g0 + rate V) / (c0 + C)
     acts = mission.actions
     use = np.array([a.sensor == "camera" for a in acts])
     turn = np.array([a.motion.turn for a in acts], dtype=np.int64)
@@ -164,20 +166,39 @@ def test_coverage_values_match_the_footprint_geometry(mars_pack: Path) -> None:
     fps = np.tile(arr, (len(acts), 1))
     obstacles = np.zeros((rows, cols), dtype=bool)
     start = Pose(20, 21, 2)
-    best = 0.0
-    for a1, a2 in itertools.product([a for a, u in zip(acts, use) if u], repeat=2):
-        p1 = apply_motion(start, a1.motion)
+    paths = []   # (V, cost, [actions]) of every path of one or two camera actions
+    for a1 in [i for i in range(len(acts)) if use[i]]:
+        p1 = apply_motion(start, acts[a1].motion)
         v1, fresh = _python_view(p1, mission, searched, weight)
+        paths.append((v1, [a1]))
         work = searched.copy()
         work[fresh[:, 1], fresh[:, 0]] = True
-        p2 = apply_motion(p1, a2.motion)
-        v2, _ = _python_view(p2, mission, work, weight)
-        best = max(best, v1, v1 + 0.5 * v2)
+        for a2 in [i for i in range(len(acts)) if use[i]]:
+            v2, _ = _python_view(apply_motion(p1, acts[a2].motion), mission, work, weight)
+            paths.append((v1 + 0.5 * v2, [a1, a2]))
     before = searched.copy()
-    got = best_continuation(start.x, start.y, start.heading, 2, 0.5, searched, weight, sub, obstacles, turn, adv, fps,
-                            use)
-    assert got == pytest.approx(best, abs=1e-9)
+    ones = np.ones(len(acts))
+    got_v, got_c = best_continuation(start.x, start.y, start.heading, 2, 0.5, searched, weight, sub, obstacles, turn,
+                                     adv, fps, use, ones, 10.0, 0.3, 1.0, 0.7, 1.0)
+    assert got_v == pytest.approx(max(v for v, _ in paths), abs=1e-9)
+    assert got_c == 2.0
     assert np.array_equal(searched, before)  # the search leaves the map as it was
+    costs = np.array([1.0 + 0.4 * i for i in range(len(acts))])
+    g0, c0, rate, pad, left = 0.3, 1.0, 0.7, 1.0, 4.0
+    want_s, want = -1.0, (0.0, 0.0)
+    for v, seq in paths:
+        c = float(costs[seq].sum())
+        if c > left + 1e-9:
+            continue
+        charged = c + (2 - len(seq)) * pad
+        score = (g0 + rate * v) / (c0 + charged)
+        if score > want_s + 1e-12:
+            want_s, want = score, (v, charged)
+    assert any(float(costs[seq].sum()) > left for _, seq in paths)  # the budget rules some out
+    got_v, got_c = best_continuation(start.x, start.y, start.heading, 2, 0.5, searched, weight, sub, obstacles, turn,
+                                     adv, fps, use, costs, left, g0, c0, rate, pad)
+    assert (got_v, got_c) == pytest.approx(want, abs=1e-9)
+    assert np.array_equal(searched, before)
 
 
 @pytest.mark.parametrize("planner", ["greedy_plus", "lookahead"])
@@ -206,3 +227,24 @@ def test_options_are_checked(mars_pack: Path) -> None:
         make_planner("lookahead", mission, np.random.default_rng(0), dpth=2)
     with pytest.raises(PlannerError, match="out of range"):
         make_planner("greedy_plus", mission, np.random.default_rng(0), samples=0)
+
+
+def test_lookahead_looks_ahead_where_driving_costs() -> None:
+    # on the agriculture pack every motion costs budget: the continuation still counts (with
+    # the path's own cost), so lookahead's scores are not greedy_plus's
+    root = Path(__file__).resolve().parents[1] / "domains" / "agriculture"
+    mission = load_mission(root / "mission.yaml").with_budget(15)
+
+    def state() -> MissionState:
+        return MissionState(mission, Pose(7, 7, 0), 15.0, new_belief(mission.model, mission.rows, mission.cols),
+                            RoverMap(mission.rows, mission.cols, mission.subgrid))
+
+    look: Any = make_planner("lookahead", mission, np.random.default_rng(3))
+    plus: Any = make_planner("greedy_plus", mission, np.random.default_rng(3))
+    look.plan(state())
+    plus.plan(state())
+    assert look.diagnostics()["rate"] > 0
+    a, b = dict(look.diagnostics()["scores"]), dict(plus.diagnostics()["scores"])
+    assert a.keys() == b.keys()
+    moved = [k for k in a if "camera" in k and not math.isclose(a[k], b[k], rel_tol=1e-9)]
+    assert moved, "the look-ahead changed no camera action's score"

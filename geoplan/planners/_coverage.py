@@ -85,13 +85,30 @@ def view_value(x, y, h, fp, searched, weight, sub):
 
 
 @njit(cache=True)
-def best_continuation(x, y, h, depth, discount, searched, weight, sub, obstacles, turn, adv, fps, use):
-    """The best discounted sum of view values over sequences of up to ``depth`` actions from
-    pose (x, y, h), each action ``b`` with ``use[b]`` (a footprint action: motion ``turn[b]``,
-    ``adv[b]``, footprint ``fps[b]``).  ``searched`` is changed during the search and restored
-    before returning.  Returns 0 for depth 0."""
+def _rate(gain, cost):
+    """gain / cost, as :func:`geoplan.planners.greedy_plus.gain_rate`."""
+    if cost > 0.0:
+        return gain / cost
+    return math.inf if gain > 0.0 else 0.0
+
+
+@njit(cache=True)
+def best_continuation(x, y, h, depth, discount, searched, weight, sub, obstacles, turn, adv, fps, use, acost, left,
+                      g0, c0, rate, pad):
+    """The continuation of up to ``depth`` footprint actions from pose (x, y, h) with the best
+    information rate ``(g0 + rate * V) / (c0 + C)``: ``V`` is the path's discounted sum of view
+    values, ``C`` its cost (``acost`` per action), padded by ``pad`` per step short of
+    ``depth`` (a path blocked early is charged as a full one).  Actions are those with
+    ``use[b]`` (motion ``turn[b]``, ``adv[b]``, footprint ``fps[b]``) whose running cost stays
+    within ``left``.  Among paths of equal rate the larger ``V`` wins, so with one cost per
+    action the search returns the best ``V`` and ``C = depth * pad``.  ``searched`` is
+    changed during the search and restored before returning.  Returns (V, C): (0,
+    depth * pad) when no path exists or ``depth`` is 0."""
+    best_v = 0.0
+    best_c = depth * pad
     if depth <= 0:
-        return 0.0
+        return best_v, best_c
+    best_s = _rate(g0, c0 + best_c)
     rows = searched.shape[0] // sub
     cols = searched.shape[1] // sub
     n_a = turn.shape[0]
@@ -101,16 +118,16 @@ def best_continuation(x, y, h, depth, discount, searched, weight, sub, obstacles
         if use[b]:
             most = max(most, int(math.ceil((fps[b, 0] + 2.0) * (fps[b, 1] + 2.0))))
     flips = np.empty(most * depth + 1, dtype=np.int64)
-    # explicit stack: per level, the pose, the next action to try, the value so far and the
-    # journal position before the level's view
+    # explicit stack: per level, the pose, the next action to try, the value and cost so far
+    # and the journal position before the level's view
     px = np.empty(depth + 1, dtype=np.int64)
     py = np.empty(depth + 1, dtype=np.int64)
     ph = np.empty(depth + 1, dtype=np.int64)
     nxt = np.zeros(depth + 1, dtype=np.int64)
     val = np.zeros(depth + 1)
+    cst = np.zeros(depth + 1)
     mark = np.zeros(depth + 1, dtype=np.int64)
     px[0], py[0], ph[0] = x, y, h
-    best = 0.0
     lev = 0
     n_f = 0
     flat = searched.reshape(-1)
@@ -128,6 +145,9 @@ def best_continuation(x, y, h, depth, discount, searched, weight, sub, obstacles
         nxt[lev] = b + 1
         if not use[b]:
             continue
+        c_path = cst[lev] + acost[b]
+        if c_path > left + 1e-9:
+            continue
         hh = (ph[lev] + turn[b]) % 8
         xx = px[lev]
         yy = py[lev]
@@ -143,14 +163,17 @@ def best_continuation(x, y, h, depth, discount, searched, weight, sub, obstacles
         start = n_f
         v, n_f = _view(xx, yy, hh, fps[b], searched, weight, sub, rows, cols, lev + 1 < depth, flips, n_f)
         total = val[lev] + v * discount ** lev
-        if total > best:
-            best = total
+        charged = c_path + (depth - lev - 1) * pad
+        score = _rate(g0 + rate * total, c0 + charged)
+        if score > best_s or (score == best_s and total > best_v):
+            best_s, best_v, best_c = score, total, charged
         if lev + 1 < depth:
             lev += 1
             px[lev], py[lev], ph[lev] = xx, yy, hh
             nxt[lev] = 0
             val[lev] = total
+            cst[lev] = c_path
             mark[lev] = start
     for q in range(n_f):
         flat[flips[q]] = False
-    return best
+    return best_v, best_c

@@ -8,8 +8,8 @@ that starts with it:
 - ``g(a)`` is the first step's expected gain, estimated as ``greedy_plus`` does (one estimate
   per distinct observation, exact for local sensors, compiled common-random-number samples
   for footprints; :class:`geoplan.planners.greedy_plus.GainEstimator`);
-- ``V(a)`` is the value of the best continuation of up to ``depth`` footprint actions after
-  ``a`` (compiled, :func:`geoplan.planners._coverage.best_continuation`): each view's gain
+- ``V(a)`` is the value of the continuation of up to ``depth`` footprint actions after ``a``
+  (compiled, :func:`geoplan.planners._coverage.best_continuation`): each view's gain
   estimated as ``rate`` times its *coverage value*, the summed normalised entropy of the
   location cells over the sub-cells in view that neither the map nor an earlier view of the
   path has searched; later steps are discounted by ``discount`` per step;
@@ -17,10 +17,14 @@ that starts with it:
   through the origin of the first step's sampled footprint gains against their coverage
   values (nothing is carried from one decision to the next, so a decision depends on the
   state and the decision's generator only, as the on-board loop needs);
-- ``C(a)`` is the continuation's cost (``depth`` times the cheapest footprint action's cost,
-  capped by the budget left after ``a``): with costs in the denominator, a dear sensor
-  competes with the cheap one by gain per cost over the whole path, Greedy's criterion
-  carried along it.
+- ``C(a)`` is the continuation's cost: the cost of its actions (motion and sensor), and the
+  cheapest footprint action's cost for each step a path blocked early falls short of
+  ``depth``; ``depth`` is capped by what the budget left after ``a`` buys, and no path
+  spends more than that.  The continuation chosen is the one with the best rate
+  ``Q(a)``, so where driving costs budget a long drive competes with a turn on the spot by
+  what it shows per unit spent, and a dear sensor competes with the cheap one by gain per
+  cost over the whole path: Greedy's criterion carried along it.  With one cost per
+  footprint action (Mars) this is the path of the largest value.
 
 With ``depth=0`` it is ``greedy_plus``.  The look-ahead reads only geometry and the cells'
 entropies (no belief update), so a decision costs about what ``greedy_plus``'s does.
@@ -71,11 +75,12 @@ class LookaheadPlanner:
         self._use = np.zeros(len(acts), dtype=np.bool_)
         for i, a in enumerate(acts):
             spec = mission.sensors[a.sensor] if a.sensor else None
-            if spec is not None and spec.kind == "footprint" and spec.footprint is not None and a.motion.cost == 0:
+            if spec is not None and spec.kind == "footprint" and spec.footprint is not None:
                 self._fps[i] = (spec.footprint.along, spec.footprint.across, spec.footprint.offset)
                 self._use[i] = True
-        step_costs = [mission.cost(a) for a, u in zip(acts, self._use) if u]
-        self._step_cost = min(step_costs) if step_costs else 0.0
+        self._cost = np.array([mission.cost(a) for a in acts], dtype=float)
+        step_costs = [c for c, u in zip(self._cost, self._use) if u]
+        self._step_cost = float(min(step_costs)) if step_costs else 0.0
         self._obstacles = (mission.obstacles if mission.obstacles is not None
                            else np.zeros((mission.rows, mission.cols), dtype=np.bool_))
         self.last_scores: list[tuple[str, float]] = []
@@ -132,7 +137,7 @@ class LookaheadPlanner:
             depth = self.depth
             if self._step_cost > 0:
                 depth = min(depth, int(math.floor(left / self._step_cost + 1e-9)))
-            v = 0.0
+            v, c_more = 0.0, depth * self._step_cost
             if depth > 0 and rate > 0:
                 if work is None:
                     work = np.ascontiguousarray(searched.copy())
@@ -140,12 +145,13 @@ class LookaheadPlanner:
                 undo = None
                 if self._use[a]:
                     undo = _mark_view(work, p, self._fps[a], sub)
-                v = rate * float(_coverage.best_continuation(p.x, p.y, p.heading, depth, self.discount, work, weight,
-                                                             sub, self._obstacles, self._turn, self._adv, self._fps,
-                                                             self._use))
+                value, c_more = _coverage.best_continuation(
+                    p.x, p.y, p.heading, depth, self.discount, work, weight, sub, self._obstacles, self._turn,
+                    self._adv, self._fps, self._use, self._cost, left, gains[a], cost, rate, self._step_cost)
+                v = rate * float(value)
                 if undo is not None:
                     work.reshape(-1)[undo] = False
-            c_path = cost + depth * self._step_cost
+            c_path = cost + float(c_more)
             g = gains[a] + v
             score = gain_rate(g, c_path)
             self.last_scores.append((action.name, score))
