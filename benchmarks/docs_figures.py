@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
             if status:
                 return status
     if "networks" in parts:
-        from geoplan.plots.mission import plot_conventions
+        from geoplan.plots.conventions import plot_conventions
 
         plot_conventions(IMG / "conventions.png")
         print(f"wrote {(IMG / 'conventions.png').relative_to(ROOT)}")

@@ -283,7 +283,7 @@ def test_grid_links_without_kernels(mars):
 
 def test_panel_links_follow_the_template(rich):
     """Inside a panel the links are those of the template between cell variables and plates."""
-    from geoplan.plots.network import _panel_graph
+    from geoplan.plots.network_layout import _panel_graph
 
     g = _panel_graph(rich)
     assert nx.is_directed_acyclic_graph(g)
