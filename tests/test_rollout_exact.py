@@ -212,20 +212,22 @@ def test_a_mid_mission_belief_with_known_rocks(mars: Mission, seed: int) -> None
     # turn round and step back onto the cell the UV read, then random actions
     seq = _actions(mars, "right90+camera", "right90+camera", "forward+uv", "left45+camera")
     twin = check_twin(mars, b, rmap, pose, 14.0, seq, seed)
-    assert twin.known_reads > 0 and twin.units == 0  # the UV reading re-read an existing cell unit
+    assert twin.old_reads > 0 and twin.units == 0  # the UV reading re-read an existing cell unit
     assert len(b._cell_units) == units and len(rmap.known) == known
 
 
 def test_the_budget_running_out_at_a_readings_cost(mars: Mission) -> None:
-    """From budget 9 + 8: the UV (cost 8) is affordable exactly at 8, with 1e-12 of slack."""
+    """The UV (cost 8) is affordable from a budget of 8 less 1e-12 on, the camera (cost 1)
+    from 1 less 1e-12: budgets on either side of those edges, several seeds each."""
     b, rmap, pose = _mid_mission(mars, 1)
-    for budget, seed in [(9.0, 0), (8.0, 1), (8.0 - 5e-13, 2), (0.5, 3)]:
-        twin = check_twin(mars, b, rmap, pose, budget, [], seed)
-        assert twin.stop == "budget"
-        if budget < 1.0:
-            assert twin.steps == 0
-    twin = check_twin(mars, b, rmap, pose, 8.0, _actions(mars, "left90+uv"), 4)
-    assert twin.steps == 1
+    for budget in [9.0, 8.0, 8.0 - 5e-13, 8.0 - 2e-12, 1.0 - 5e-13, 0.5]:
+        for seed in range(3):
+            twin = check_twin(mars, b, rmap, pose, budget, [], seed)
+            assert twin.stop == "budget" and twin.steps <= int(budget + 1e-12)  # each action costs 1 at least
+            assert (twin.steps == 0) == (budget < 1.0 - 1e-12)
+    uv = _actions(mars, "left90+uv")
+    assert check_twin(mars, b, rmap, pose, 8.0 - 5e-13, uv, 4).steps == 1  # then nothing is affordable
+    assert check_twin(mars, b, rmap, pose, 9.0, uv, 4).steps == 2  # then one camera
 
 
 @pytest.mark.parametrize("seed", [0, 6])
@@ -247,7 +249,7 @@ def test_density_evidence_on_a_mid_mission_belief_and_horizons(mars_density: Mis
         twin = check_twin(mars_density, b, rmap, pose, 30.0, seq, 9, horizon=horizon)
         assert twin.steps == len(seq) + horizon and twin.stop == "sequence+horizon"
         gains.append(twin.gain)
-    assert twin.known_reads > 0 and twin.surveys > 0
+    assert twin.old_reads > 0 and twin.surveys > 0
     assert len(set(gains)) > 3  # each further action changed the gain
 
 
@@ -269,6 +271,20 @@ def test_a_bare_reading_of_the_target_diagonals_and_obstacles(toy: Mission, seed
     if seed % 2:
         assert twin.bare >= 2 and twin.surveys > 0
     assert twin.gain > 0
+
+
+@pytest.mark.xfail(strict=True, reason="the tree engine's compiled rollout reads no cell variables under a "
+                   "footprint, yet _rollout.supported() lets MCTS use it for such a mission (landcover on the "
+                   "tree engine): its camera rollouts gain nothing; remove this mark once either is fixed")
+def test_a_footprint_reading_cell_variables_is_read_or_not_compiled() -> None:
+    m = load_mission(ROOT / "benchmarks" / "models" / "landcover-mission.yaml")
+    b, rmap, pose = _fresh(m, 0)
+    arr = _rollout.prepare(m, b, rmap, spare=4000)
+    cam = _actions(m, "forward+camera")
+    gain = _rollout.rollout(np.array(cam), pose.x, pose.y, pose.heading, m.budget, np.random.default_rng(0), b._S(),
+                            b.plan.arrays, b._W, b.n_copies, rmap.searched, arr.geometry, arr.actions, arr.sensors,
+                            arr.density, arr.inst, arr.n_inst, arr.cell_unit, arr.scratch, 0)[0]
+    assert not _rollout.supported(m, b) or gain > 0.0
 
 
 # -- the assumption the twin rests on ------------------------------------------------------
