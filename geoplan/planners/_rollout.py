@@ -2,16 +2,17 @@
 
 Why :func:`_play` stays one long compiled function (this module is over 400 lines for it):
 splitting it into helpers (the footprint, the action mask, the instance sampling, the
-read-and-fold, the undo) was tried twice and both times made MCTS about a fifth slower
-(benchmarks/bench_mcts.py, before and after in the same run), so both splits were
-reverted.  numba increfs and decrefs every array argument of a call it does not inline, and
-those helpers take many arrays and run in the innermost loops; ``inline="always"`` helpers
-escape that but are compiled anew at each call site (compile time), so only the two small
-ones below are.  What guards the written-out form is tests/test_rollout_exact.py: a Python
-twin of the whole rollout (tests/rollout_twin.py), built from the project's own action
-mask, footprint, map and belief updates and fed the same random numbers, must agree with it
-exactly -- the steps, the copies and instances created, the gain to 1e-12 bits, the
-generator's state afterwards, and everything restored.
+read-and-fold, the undo) was tried twice, and both times MCTS ran about a fifth slower
+(benchmarks/bench_mcts.py), so both splits were reverted.  numba increfs and decrefs every
+array argument of a call it does not inline, and those helpers take many arrays and run in
+the innermost loops; ``inline="always"`` helpers escape that but are compiled anew at each
+call site (compile time), so only the two small ones at the end are.  What guards the
+written-out form is tests/test_rollout_exact.py: a Python twin of the whole rollout
+(tests/rollout_twin.py), built from the project's own action mask, footprint, map and belief
+updates and fed the same random numbers, must agree with it exactly -- the steps, the copies
+and instances created, the gain to 1e-12 bits, the generator's state afterwards, and
+everything restored.  (An off-by-one in the footprint's bounding box fails 12 of its 16
+cases, while the statistical comparisons with the Python rollout still pass.)
 
 One call plays the given actions and then random ones until the budget is spent, drawing
 every reading from the belief as updated by the readings before it (docs/model.md section 12),
