@@ -273,9 +273,6 @@ def test_a_bare_reading_of_the_target_diagonals_and_obstacles(toy: Mission, seed
     assert twin.gain > 0
 
 
-@pytest.mark.xfail(strict=True, reason="the tree engine's compiled rollout reads no cell variables under a "
-                   "footprint, yet _rollout.supported() lets MCTS use it for such a mission (landcover on the "
-                   "tree engine): its camera rollouts gain nothing; remove this mark once either is fixed")
 def test_a_footprint_reading_cell_variables_is_read_or_not_compiled() -> None:
     m = load_mission(ROOT / "benchmarks" / "models" / "landcover-mission.yaml")
     b, rmap, pose = _fresh(m, 0)

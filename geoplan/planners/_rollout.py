@@ -80,6 +80,12 @@ def unsupported_reason(mission: Mission, belief) -> str | None:
         return f"no compiled rollout for engine {engine!r}"
     if any(mo.cost != 0.0 for mo in mission.motions):
         return "a motion costs budget (the tree engine's compiled rollout charges sensors only)"
+    model = mission.model
+    for spec in mission.sensors.values():
+        if spec.kind == "footprint" and any(model.variables[r].plate == CELL
+                                            for r in model.sensors[spec.reads].readings):
+            return (f"sensor '{spec.name}' reads cell variables under its footprint (the tree engine's compiled "
+                    "rollout reads instances only)")
     return None
 
 
