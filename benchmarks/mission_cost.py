@@ -61,7 +61,7 @@ def _timed(inner: str) -> Any:
 
 def main(argv: list[str] | None = None) -> None:
     from geoplan.mission import load_mission
-    from geoplan.planners.base import register_planner
+    from geoplan.planners import register_planner
     from geoplan.simulate import run_mission
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -170,7 +170,7 @@ class _Traced:
 
 def trace(pack: Path, seeds: int, budget: float) -> tuple[dict, list]:
     from geoplan.mission import load_mission
-    from geoplan.planners.base import register_planner
+    from geoplan.planners import register_planner
     from geoplan.simulate import run_mission
 
     register_planner("greedy-traced", cast(Any, _Traced))

@@ -8,7 +8,8 @@
 * **A closed pipe** (``geoplan simulate ... | head -1``) ends the command quietly, status 141
   (what a shell reports for a process ended by SIGPIPE).
 
-This module imports nothing heavy: it is loaded before anything else the command needs.
+This module imports only the standard library: the command's start (:func:`geoplan.__main__.console`)
+loads it before anything else, and :func:`geoplan.cli.main` runs inside its guards.
 """
 
 from __future__ import annotations
@@ -19,9 +20,9 @@ import sys
 import threading
 from contextlib import contextmanager
 from types import FrameType
-from typing import Callable, Iterator
+from typing import Any, Callable, Iterator
 
-__all__ = ["interrupt_guard", "quiet_broken_pipe", "console", "INTERRUPTED", "BROKEN_PIPE"]
+__all__ = ["interrupt_guard", "quiet_broken_pipe", "install_interrupt_handler", "INTERRUPTED", "BROKEN_PIPE"]
 
 #: exit status after Ctrl-C (128 + SIGINT)
 INTERRUPTED = 130
@@ -45,6 +46,11 @@ def _on_interrupt(signum: int, frame: FrameType | None) -> None:  # pragma: no c
     except OSError:
         pass
     os._exit(INTERRUPTED)
+
+
+def install_interrupt_handler() -> Callable[[int, FrameType | None], Any] | int | None:
+    """Make Ctrl-C clean up, print one line and exit 130; return the handler it replaces."""
+    return signal.signal(signal.SIGINT, _on_interrupt)
 
 
 @contextmanager
@@ -77,18 +83,3 @@ def quiet_broken_pipe(run: Callable[[], int]) -> int:
         except (OSError, ValueError, AttributeError):  # a captured stdout has no file descriptor
             pass
         return BROKEN_PIPE
-
-
-def console() -> None:  # pragma: no cover - runs as the command
-    """The ``geoplan`` command: Ctrl-C is handled before anything else is imported.
-
-    The console script and ``python -m geoplan`` start here, so that an interrupt while the
-    command line itself is being imported also ends in one line and status 130.
-    """
-    previous = signal.signal(signal.SIGINT, _on_interrupt)
-    try:
-        from geoplan.cli import main
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    with interrupt_guard():
-        sys.exit(main())

@@ -52,6 +52,7 @@ except ImportError as exc:  # pragma: no cover - the optional extra is missing
 
 from knowledge.packs import available_packs
 
+from .errors import MissionError
 from .mission import Mission, load_mission
 from .planners.base import MissionState
 from .rover import apply_motion
@@ -129,7 +130,7 @@ class GeoplanEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         a = int(action)
         if not 0 <= a < len(self.mission.actions):
-            raise ValueError(f"action {a} is outside 0..{len(self.mission.actions) - 1}")
+            raise MissionError(f"action {a} is outside 0..{len(self.mission.actions) - 1}")
         if not self.action_masks()[a]:
             return self._observation(), 0.0, not bool(s.mask().any()), False, self._info(valid=False)
         act = self.mission.actions[a]

@@ -13,16 +13,12 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, BinaryIO, Callable, Iterable, Iterator
 
-from knowledge.errors import GeoplanError
+from .errors import WriteError
 
 __all__ = ["atomic_write", "WriteError", "refuse_overwrite", "staged_folder", "PENDING", "remove_pending"]
 
 #: temporary files and folders being written right now (removed if the command is interrupted)
 PENDING: set[Path] = set()
-
-
-class WriteError(GeoplanError, OSError):
-    """A file could not be written; the previous version, if any, is unchanged."""
 
 
 def remove_pending() -> None:

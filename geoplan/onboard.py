@@ -27,7 +27,8 @@ from knowledge.language import CELL
 
 from .footprint import footprint_subcells
 from .mission import Mission
-from .planners import MissionState, Planner, PlannerError, make_planner, planner_finished
+from .planners import (MissionState, Planner, PlannerError, close_planner, closing_planner, make_planner,
+                       planner_finished)
 from .rover import Action, Pose, action_mask, apply_motion
 from .sensors import Observation, RoverMap, assimilate, mission_engine
 from .simulate import decision_rng, log_entry, reseed_for_decision
@@ -53,7 +54,7 @@ def init_state(mission: Mission, path: str | Path, seed: int = 0, budget: float 
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise StateError(f"a seed is a whole number >= 0, not {seed!r}")
     settings = planner_settings(planner, options)
-    make_planner(planner, mission, decision_rng(int(seed), 0), **settings["options"])  # refuse a bad planner now
+    close_planner(make_planner(planner, mission, decision_rng(int(seed), 0), **settings["options"]))  # refuse a bad one now
     belief = new_belief(mission.model, mission.rows, mission.cols, engine=mission_engine(mission.model, mission.sensors),
                         capacity=1024)
     rmap = RoverMap(mission.rows, mission.cols, mission.subgrid)
@@ -100,16 +101,16 @@ def plan_step(mission: Mission, path: str | Path, pose: Pose, planner_name: str 
         log.warning("%s=true: %s", memory_only[0], memory_only[1])
     if budget is not None:
         state.budget = float(budget)
-    planner = _planner(mission, state)
-    ms = MissionState(mission, pose, state.budget, state.belief, state.rmap, len(state.log))
-    if not ms.mask().any():
-        raise PlannerError(f"no affordable action remains with budget {state.budget:g}: the mission is over")
-    if planner_finished(planner, ms):
-        raise PlannerError(f"planner '{name}' has no step left that the budget {state.budget:g} affords: "
-                           "the mission is over")
-    action = planner.plan(ms)
-    if diagnostics is not None and hasattr(planner, "diagnostics"):
-        diagnostics.append(planner.diagnostics())
+    with closing_planner(_planner(mission, state)) as planner:
+        ms = MissionState(mission, pose, state.budget, state.belief, state.rmap, len(state.log))
+        if not ms.mask().any():
+            raise PlannerError(f"no affordable action remains with budget {state.budget:g}: the mission is over")
+        if planner_finished(planner, ms):
+            raise PlannerError(f"planner '{name}' has no step left that the budget {state.budget:g} affords: "
+                               "the mission is over")
+        action = planner.plan(ms)
+        if diagnostics is not None and hasattr(planner, "diagnostics"):
+            diagnostics.append(planner.diagnostics())
     return action
 
 
@@ -255,6 +256,7 @@ def observe_step(mission: Mission, path: str | Path, pose_before: Pose, action: 
     planner.update(action, obs if obs is not None else Observation("none", pose.cell))
     if hasattr(planner, "get_state"):
         state.planner_state = planner.get_state()
+    close_planner(planner)
     cost = mission.cost(action)
     state.budget -= cost
     if state.start is None:

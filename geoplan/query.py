@@ -9,13 +9,10 @@ from pathlib import Path
 import numpy as np
 
 from knowledge import KnowledgeModel, TiledNetwork, parse_node_name
-from knowledge.errors import GeoplanError
+
+from .errors import QueryError
 
 __all__ = ["build_network_for_query", "run_query", "QueryError"]
-
-
-class QueryError(GeoplanError, ValueError):
-    """A query names a node or state that does not exist."""
 
 
 def _unknown(name: str, known: list[str]) -> QueryError:

@@ -16,7 +16,7 @@ import numpy as np
 from knowledge.inference import AnyBelief, accuracy_score, new_belief
 
 from .mission import Mission
-from .planners import MissionState, PlannerError, make_planner, planner_finished
+from .planners import MissionState, PlannerError, closing_planner, make_planner, planner_finished
 from .rover import Pose, action_mask, apply_motion
 from .sensors import Observation, RoverMap, SensorSpec, assimilate, mission_engine, observe_world
 from .world import World, generate_world
@@ -168,38 +168,41 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
     path = [pose]
     observations = []
     history = [belief.marginals_flat()]
-    state = MissionState(mission, pose, budget, belief, rmap, 0)
-    while state.mask().any() and not planner_finished(agent, state):
-        reseed_for_decision(planner_rng, seed, len(steps))
-        t = time.perf_counter()
-        action = agent.plan(state)
-        times.append(time.perf_counter() - t)
-        if not action_mask(pose, [action], mission.rows, mission.cols, budget, mission.costs, mission.obstacles)[0]:
-            why = "overspent the budget" if mission.cost(action) > budget + 1e-12 else "left the grid or met an obstacle"
-            raise PlannerError(f"planner '{planner}' chose the unavailable action {action.name} at step "
-                               f"{len(steps) + 1} from {pose}: it {why}")
-        pose = apply_motion(pose, action.motion)
-        cost = mission.cost(action)
-        obs = None
-        if action.sensor is not None:
-            obs = read(world, mission.sensors[action.sensor], pose, rmap, rngs["sensors"])
-            assimilate(belief, rmap, obs, mission.sensors[action.sensor])
-            belief.converge()  # the mission holds the converged belief (docs/model.md section 8.2)
-        observations.append(obs)
-        budget -= cost
-        agent.update(action, obs if obs is not None else Observation("none", pose.cell))
-        path.append(pose)
-        history.append(belief.marginals_flat())
-        entry = log_entry(len(steps) + 1, pose, action.name, cost, budget, obs, belief, h0, truth)
-        if hasattr(agent, "diagnostics"):
-            diag = agent.diagnostics()
-            entry["planner"] = {"iterations": diag["iterations"]}
-            if explain is not None:
-                explain(len(steps) + 1, diag)
-        steps.append(entry)
-        if progress is not None:
-            progress(entry)
-        state = MissionState(mission, pose, budget, belief, rmap, len(steps))
+    with closing_planner(agent):  # MCTS with workers > 1 holds a process pool
+        state = MissionState(mission, pose, budget, belief, rmap, 0)
+        while state.mask().any() and not planner_finished(agent, state):
+            reseed_for_decision(planner_rng, seed, len(steps))
+            t = time.perf_counter()
+            action = agent.plan(state)
+            times.append(time.perf_counter() - t)
+            if not action_mask(pose, [action], mission.rows, mission.cols, budget, mission.costs,
+                               mission.obstacles)[0]:
+                why = ("overspent the budget" if mission.cost(action) > budget + 1e-12
+                       else "left the grid or met an obstacle")
+                raise PlannerError(f"planner '{planner}' chose the unavailable action {action.name} at step "
+                                   f"{len(steps) + 1} from {pose}: it {why}")
+            pose = apply_motion(pose, action.motion)
+            cost = mission.cost(action)
+            obs = None
+            if action.sensor is not None:
+                obs = read(world, mission.sensors[action.sensor], pose, rmap, rngs["sensors"])
+                assimilate(belief, rmap, obs, mission.sensors[action.sensor])
+                belief.converge()  # the mission holds the converged belief (docs/model.md section 8.2)
+            observations.append(obs)
+            budget -= cost
+            agent.update(action, obs if obs is not None else Observation("none", pose.cell))
+            path.append(pose)
+            history.append(belief.marginals_flat())
+            entry = log_entry(len(steps) + 1, pose, action.name, cost, budget, obs, belief, h0, truth)
+            if hasattr(agent, "diagnostics"):
+                diag = agent.diagnostics()
+                entry["planner"] = {"iterations": diag["iterations"]}
+                if explain is not None:
+                    explain(len(steps) + 1, diag)
+            steps.append(entry)
+            if progress is not None:
+                progress(entry)
+            state = MissionState(mission, pose, budget, belief, rmap, len(steps))
     log = {
         "mission": mission.name, "planner": planner, "options": options or {}, "seed": seed,
         "budget": mission.budget, "grid": [mission.rows, mission.cols],

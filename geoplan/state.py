@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from knowledge.errors import GeoplanError
 from knowledge.inference import AnyBelief, Belief, ClusterBelief
 
-from .files import WriteError, atomic_write
+from .errors import StateError, WriteError
+from .files import atomic_write
 from .mission import Mission
 from .sensors import RoverMap
 
@@ -83,10 +83,6 @@ def fingerprint(mission: Mission, settings: dict[str, Any]) -> dict[str, str]:
     settings (each a digest, compared part by part so that a refusal says which differs)."""
     return {"knowledge": knowledge_digest(mission), "mission": mission_digest(mission),
             "planner": planner_digest(settings)}
-
-
-class StateError(GeoplanError, ValueError):
-    """A state file is missing, unreadable or belongs to another mission."""
 
 
 #: Format version of state files; other versions are refused with a message.

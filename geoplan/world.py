@@ -17,6 +17,8 @@ import numpy as np
 from knowledge import KnowledgeModel, TiledNetwork
 from knowledge.language import CELL
 
+from .errors import MissionError
+
 __all__ = ["World", "InstanceTable", "generate_world"]
 
 
@@ -64,7 +66,7 @@ def _prior_marginal(model: KnowledgeModel, name: str) -> np.ndarray:
     if not v.parents:
         return v.table
     if len(v.parents) > 1:
-        raise ValueError(f"the region generator needs a target with at most one parent, '{name}' has "
+        raise MissionError(f"the region generator needs a target with at most one parent, '{name}' has "
                          f"{len(v.parents)}")
     return v.table @ _prior_marginal(model, v.parents[0])
 

@@ -442,13 +442,3 @@ class TiledNetwork:
             lik = np.exp(log_lik - shift)
             out.append((count_node_name(plate, cell), density.given, cell, lik))
         return out
-
-    def evidence_names(self, evidence: dict[str, str]) -> dict[str, str]:
-        """Check that each evidence node exists and its state is valid; return it unchanged."""
-        names = {c[0]: c[1] for c in self.copies()}
-        for node, state in evidence.items():
-            if node not in names:
-                raise KeyError(node)
-            if state not in self.model.variables[names[node]].states:
-                raise ValueError(f"{node} has no state '{state}'")
-        return evidence

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ["Diagnostic", "GeoplanError", "KnowledgeError", "InferenceError", "ExpansionTooLarge", "PerceptionError"]
+__all__ = ["Diagnostic", "GeoplanError", "KnowledgeError", "InferenceError", "ExpansionTooLarge", "PerceptionError",
+           "NodeNameError"]
 
 
 class GeoplanError(Exception):
@@ -64,6 +65,11 @@ class InferenceError(GeoplanError, ValueError):
 
 class PerceptionError(GeoplanError, ValueError):
     """An image cannot be perceived: not an image, empty, or of the wrong size or type."""
+
+
+class NodeNameError(GeoplanError, ValueError):
+    """A text is not the name of a node of a tiled network (:mod:`knowledge.names`), or a name
+    cannot be formed from the parts given."""
 
 
 @dataclass

@@ -144,9 +144,6 @@ class Variable:
     def card(self) -> int:
         return len(self.states)
 
-    def state_index(self, state: str) -> int:
-        return self.states.index(state)
-
 
 @dataclass(frozen=True)
 class Sensor:

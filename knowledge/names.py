@@ -24,6 +24,8 @@ from __future__ import annotations
 import re
 from typing import NamedTuple
 
+from .errors import NodeNameError
+
 __all__ = ["NodeName", "node_name", "parse_node_name", "count_node_name", "NAME_RE", "STATE_RE", "CELL"]
 
 #: The name of the plate of the location grid.
@@ -59,7 +61,7 @@ def node_name(variable: str, cell: tuple[int, int] | None = None, instance: int 
         r, c = cell
         name += f"[{int(r)},{int(c)}]" if instance is None else f"[{int(r)},{int(c)},#{int(instance)}]"
     elif instance is not None:
-        raise ValueError("an instance copy needs the cell that holds it")
+        raise NodeNameError("an instance copy needs the cell that holds it")
     if reading:
         name += f"@{int(reading)}"
     return name
@@ -75,12 +77,12 @@ def parse_node_name(name: str) -> NodeName:
 
     Raises
     ------
-    ValueError
-        If ``name`` does not follow the convention.
+    NodeNameError
+        If ``name`` does not follow the convention (a ``ValueError``).
     """
     m = _PATTERN.match(name)
     if not m:
-        raise ValueError(f"'{name}' is not a node name (expected e.g. 'L[2,3]' or 'R[2,3,#0]')")
+        raise NodeNameError(f"'{name}' is not a node name (expected e.g. 'L[2,3]' or 'R[2,3,#0]')")
     cell = (int(m["r"]), int(m["c"])) if m["r"] is not None else None
     inst = int(m["i"]) if m["i"] is not None else None
     return NodeName(m["var"], cell, inst, int(m["k"] or 0))

@@ -9,7 +9,7 @@ from typing import Any
 
 def die_at_trial_one(task: Any) -> dict[str, Any]:
     """Run the mission, except at trial 1, where the worker process kills itself (as the OOM killer would)."""
-    from geoplan.experiments.runner import _pool_task
+    from geoplan.experiments.executors import _pool_task
 
     if task.trial == 1:
         os.kill(os.getpid(), signal.SIGKILL)

@@ -54,7 +54,7 @@ def small(mars_pack: Path, tmp_path: Path) -> Mission:
 def test_every_builtin_planner_declares_its_constructor_options() -> None:
     import inspect
 
-    from geoplan.planners.base import _registry
+    from geoplan.planners.registry import _registry
 
     reg = _registry()
     for name, declared in BUILTIN_OPTIONS.items():
@@ -98,14 +98,42 @@ class _Buggy:
 
 
 def test_an_error_inside_a_constructor_is_not_disguised(small: Mission, monkeypatch: pytest.MonkeyPatch) -> None:
-    from geoplan.planners import base
+    from geoplan.planners import registry
 
-    monkeypatch.setattr(base, "_BUILTIN", dict(base._BUILTIN))
+    monkeypatch.setattr(registry, "_REGISTERED", dict(registry._REGISTERED))
     register_planner("buggy", _Buggy)
     with pytest.raises(TypeError, match="has no len"):
         make_planner("buggy", small, np.random.default_rng(0), depth=2)
     with pytest.raises(PlannerError, match="does not take the option 'width'"):
         make_planner("buggy", small, np.random.default_rng(0), width=2)
+
+
+class _BuggyPlugin:
+    """A plug-in without OPTIONS whose constructor has a bug that reads like a wrong option."""
+
+    name = "buggy_plugin"
+
+    def __init__(self, mission: Mission, rng: np.random.Generator, depth: int = 1) -> None:
+        def helper(size: int) -> int:
+            return size
+
+        helper(width=depth)  # type: ignore[call-arg]  # TypeError: an unexpected keyword argument 'width'
+
+
+def test_a_keyword_typeerror_inside_an_undeclared_constructor_is_not_disguised(
+        small: Mission, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Only a mismatch with the factory's signature is an options error; the same TypeError
+    raised inside the constructor stays the planner's own."""
+    from geoplan.planners import registry
+
+    monkeypatch.setattr(registry, "_REGISTERED", dict(registry._REGISTERED))
+    register_planner("buggy_plugin", _BuggyPlugin)
+    assert planner_options("buggy_plugin") is None
+    with pytest.raises(TypeError, match="unexpected keyword argument 'width'") as info:
+        make_planner("buggy_plugin", small, np.random.default_rng(0), depth=2)
+    assert not isinstance(info.value, PlannerError)
+    with pytest.raises(PlannerError, match="does not take these options: .*'width'.*it declares no OPTIONS"):
+        make_planner("buggy_plugin", small, np.random.default_rng(0), width=2)
 
 
 def test_planners_command_lists_every_option(capsys: pytest.CaptureFixture[str]) -> None:

@@ -22,7 +22,7 @@ from geoplan.cli import main
 from geoplan.experiments import (FIELDS, TIMING_FIELDS, load_experiment, load_summary, read_results, run_experiment,
                                  schema_path, without_timings, write_report)
 from geoplan.experiments.report import ranking
-from geoplan.planners import PlannerError, base
+from geoplan.planners import PlannerError, registry
 from knowledge.errors import GeoplanError, KnowledgeError
 from missions import small_text
 
@@ -210,7 +210,7 @@ def test_pool_dask_and_serial_give_the_same_rows(spec_path: Path, tmp_path: Path
 
 def test_a_worker_that_dies_is_recorded_and_the_others_complete(spec_path: Path) -> None:
     from experiment_helpers import die_at_trial_one
-    from geoplan.experiments.runner import DIED, _local, _serial
+    from geoplan.experiments.executors import DIED, _local, _serial
 
     spec = load_experiment(spec_path).with_overrides(policies=["Random"], trials=3)
     outcomes = list(_local(spec.mission, spec.tasks(), 2, run=die_at_trial_one))
@@ -321,7 +321,7 @@ class _Flaky:
 
 def test_a_failing_mission_is_recorded_and_the_others_complete(tmp_path: Path, mars_pack: Path,
                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(base._BUILTIN, "flaky", _Flaky)
+    monkeypatch.setitem(registry._REGISTERED, "flaky", _Flaky)
     text = SPEC.replace("Random: random", "Flaky: flaky").replace("trials: 2", "trials: 6") \
         .replace("budgets: [4, 9]", "budgets: [4]")
     spec = load_experiment(_folder(tmp_path, mars_pack, text))
@@ -336,7 +336,7 @@ def test_a_failing_mission_is_recorded_and_the_others_complete(tmp_path: Path, m
     report = (tmp_path / "out" / "report.md").read_text()
     assert "## Failed missions" in report and "RuntimeError: flaky failure" in report
     # the failed missions run again with --retry-failed (here the planner no longer fails)
-    monkeypatch.setitem(base._BUILTIN, "flaky", lambda mission, rng, fail=True: _Flaky(mission, rng, fail=False))
+    monkeypatch.setitem(registry._REGISTERED, "flaky", lambda mission, rng, fail=True: _Flaky(mission, rng, fail=False))
     again = run_experiment(spec, tmp_path / "out", workers=1, resume=True, retry_failed=True, progress=False,
                            report=False)
     assert again.ran == len(failed) and again.failures == 0

@@ -80,13 +80,7 @@ def test_the_graph_sees_imports_inside_functions() -> None:
     assert not g.has_edge("knowledge.compiler", "knowledge.language")
 
 
-GEOPLAN_CYCLES = pytest.mark.xfail(strict=True, reason=(
-    "geoplan still has six two-module cycles (cli <-> _cli_safety, experiments.runner <-> report, "
-    "experiments.report <-> plots.experiment, planners.base <-> builtin and mcts, mission <-> sensors); "
-    "they are broken in the code-health split"))
-
-
-@pytest.mark.parametrize("package", ["knowledge", pytest.param("geoplan", marks=GEOPLAN_CYCLES), "domains"])
+@pytest.mark.parametrize("package", ["knowledge", "geoplan", "domains"])
 def test_no_import_cycles(package: str) -> None:
     g = import_graph()
     sub = g.subgraph(n for n in g if n == package or n.startswith(package + "."))

@@ -4,6 +4,7 @@ where the optimal two-step plan is known and greedy is wrong."""
 from __future__ import annotations
 
 import math
+import multiprocessing
 from pathlib import Path
 
 import numpy as np
@@ -174,17 +175,17 @@ def test_compiled_and_python_mcts_agree_on_the_trap(trap) -> None:
 
 def test_root_parallel_search_finds_the_trap_plan_and_is_deterministic(trap) -> None:
     state = _trap_state(trap)
-    a = MCTSPlanner(trap, np.random.default_rng(4), iterations=400, workers=2)
-    b = MCTSPlanner(trap, np.random.default_rng(4), iterations=400, workers=2)
-    try:
+    before = set(multiprocessing.active_children())
+    with MCTSPlanner(trap, np.random.default_rng(4), iterations=400, workers=2) as a, \
+            MCTSPlanner(trap, np.random.default_rng(4), iterations=400, workers=2) as b:
         assert a.plan(state).name == "forward+uv"
         assert b.plan(state).name == "forward+uv"
         assert a.diagnostics() == b.diagnostics()
         assert a.diagnostics()["iterations"] == 400
-    finally:
-        for p in (a, b):
-            if p._pool is not None:
-                p._pool.shutdown()
+        pool = set(multiprocessing.active_children()) - before
+        assert pool  # the root-parallel search runs in processes of its own
+    # leaving the block closed both planners: their processes are gone
+    assert not pool & set(multiprocessing.active_children())
 
 
 def test_tree_reuse_keeps_the_subtree_of_the_action_played(trap) -> None:

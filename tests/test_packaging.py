@@ -35,8 +35,8 @@ def test_all_names_resolve(module: str) -> None:
 
 
 def test_the_console_script_is_the_cli() -> None:
-    # the command starts in geoplan._cli_safety, which handles Ctrl-C before importing geoplan.cli
-    assert CONFIG["project"]["scripts"]["geoplan"] == "geoplan._cli_safety:console"
+    # the command starts in geoplan.__main__, which handles Ctrl-C before importing geoplan.cli
+    assert CONFIG["project"]["scripts"]["geoplan"] == "geoplan.__main__:console"
 
 
 def test_beliefs_build_without_a_tiling_or_pgmpy() -> None:

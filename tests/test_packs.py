@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from geoplan.mission import load_mission
-from geoplan.planners import MissionState, available_planners, base, register_planner
+from geoplan.planners import MissionState, available_planners, register_planner, registry
 from geoplan.testing import check_domain
 from knowledge.packs import available_packs
 
@@ -114,7 +114,7 @@ class _Unseeded:
 
 
 def test_a_nondeterministic_planner_fails_the_check(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(base, "_BUILTIN", dict(base._BUILTIN))
+    monkeypatch.setattr(registry, "_REGISTERED", dict(registry._REGISTERED))
     register_planner("unseeded", _Unseeded)
     report = check_domain("mars_lab", budget=10, planners=["unseeded", "random"])
     bad = {f.check for f in report.failures}

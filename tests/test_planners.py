@@ -18,6 +18,7 @@ from geoplan.planners import (ENTRY_POINT_GROUP, FixedPlanner, GreedyPlanner, Mi
                               RandomPlanner, available_planners, check_planner, expected_gain, make_planner,
                               register_planner)
 from geoplan.planners import base
+from geoplan.planners import registry as planner_registry
 from geoplan.rover import Action, Motion, Pose, action_mask
 from geoplan.sensors import Observation, RoverMap
 from knowledge.inference import Belief
@@ -236,7 +237,7 @@ class FirstAvailable(_Base):
 @pytest.fixture
 def registry(monkeypatch: pytest.MonkeyPatch) -> None:
     """Planners registered in a test are forgotten after it."""
-    monkeypatch.setattr(base, "_BUILTIN", dict(base._BUILTIN))
+    monkeypatch.setattr(planner_registry, "_REGISTERED", dict(planner_registry._REGISTERED))
 
 
 @pytest.mark.parametrize("cls,message", [
@@ -275,7 +276,7 @@ def _fake_entry_points(monkeypatch: pytest.MonkeyPatch, eps: list[FakeEntryPoint
         groups.append(group)
         return eps if group == ENTRY_POINT_GROUP else []
 
-    monkeypatch.setattr(base, "entry_points", entry_points)
+    monkeypatch.setattr(planner_registry, "entry_points", entry_points)
     return groups
 
 
@@ -302,7 +303,7 @@ def test_a_broken_plugin_is_skipped_with_a_warning(monkeypatch: pytest.MonkeyPat
                                                    caplog: pytest.LogCaptureFixture) -> None:
     _fake_entry_points(monkeypatch, [FakeEntryPoint("bad", "missing.module:Planner", ImportError("no module")),
                                      FakeEntryPoint("first", "pkg:First", FirstAvailable)])
-    with caplog.at_level(logging.WARNING, logger="geoplan.planners.base"):
+    with caplog.at_level(logging.WARNING, logger="geoplan.planners.registry"):
         names = available_planners()
     assert "bad" not in names and {"first", "random", "fixed", "greedy"} <= set(names)
     assert any("bad" in r.getMessage() and "missing.module:Planner" in r.getMessage() for r in caplog.records)

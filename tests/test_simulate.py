@@ -294,7 +294,7 @@ def test_each_decision_draws_from_its_own_generator(small: Mission) -> None:
     """Decision k's planner generator is the k-th child of the planner's stream, set before
     the decision whatever earlier decisions drew (docs/model.md section 14)."""
     from geoplan.planners import register_planner
-    from geoplan.planners.base import _BUILTIN
+    from geoplan.planners.registry import _REGISTERED
     from geoplan.simulate import PLANNER_STREAM, decision_rng
 
     seed = 11
@@ -322,9 +322,47 @@ def test_each_decision_draws_from_its_own_generator(small: Mission) -> None:
     try:
         result = run_mission(small.with_budget(5), "recorder", seed)
     finally:
-        del _BUILTIN["recorder"]
+        del _REGISTERED["recorder"]
     assert len(seen) == len(result.log["steps"]) >= 5
     assert seen == [decision_rng(seed, k).random(2).tolist() for k in range(len(seen))]
+
+
+@pytest.mark.parametrize("fail_at", [None, 2])
+def test_the_mission_closes_its_planner(small: Mission, monkeypatch: pytest.MonkeyPatch,
+                                        fail_at: int | None) -> None:
+    """run_mission calls the planner's close() once when the mission ends, also when a decision raises."""
+    from geoplan.planners import registry
+
+    monkeypatch.setattr(registry, "_REGISTERED", dict(registry._REGISTERED))
+    closed: list[int] = []
+
+    class Holder:
+        name = "holder"
+
+        def __init__(self, mission: Mission, rng: np.random.Generator) -> None:
+            self.decisions = 0
+
+        def plan(self, state: MissionState):
+            self.decisions += 1
+            if self.decisions == fail_at:
+                raise RuntimeError("a planner bug")
+            assert not closed  # still open while the mission plays
+            return state.available()[0]
+
+        def update(self, action, observation) -> None:
+            pass
+
+        def close(self) -> None:
+            closed.append(self.decisions)
+
+    registry.register_planner("holder", Holder)
+    if fail_at is None:
+        result = run_mission(small.with_budget(5), "holder", 0)
+        assert closed == [len(result.log["steps"])]
+    else:
+        with pytest.raises(RuntimeError, match="a planner bug"):
+            run_mission(small.with_budget(5), "holder", 0)
+        assert closed == [fail_at]
 
 
 def test_random_start_avoids_obstacles(small: Mission) -> None:

@@ -6,11 +6,12 @@ missions on a local process pool or a Dask cluster into ``OUTDIR/results.jsonl``
 (resumably); :func:`write_report` writes the tables, paired tests, rankings and figures.
 """
 
-from .report import Summary, load_summary, summarise, write_report
+from .report import write_report
 from .results import FIELDS, RESULTS, TIMING_FIELDS, read_results, without_timings
 from .runner import RunSummary, default_workers, run_experiment, run_task
-from .spec import (ExperimentSpec, Policy, Reference, Task, load_experiment, load_reference, planner_parameters,
-                   resolve_experiment_path, schema_path)
+from .summary import Summary, load_summary, summarise
+from .spec import ExperimentSpec, Policy, Reference, Task, resolve_experiment_path, schema_path
+from .spec_file import load_experiment, load_reference, planner_parameters
 
 __all__ = [
     # experiment files

@@ -16,11 +16,15 @@ from typing import Any, Iterable
 
 from knowledge.errors import GeoplanError
 
-__all__ = ["RESULTS", "FIELDS", "TIMING_FIELDS", "ResultsFile", "read_results", "repair_results", "row_key",
+__all__ = ["RESULTS", "EXPERIMENT_JSON", "METRICS", "FIELDS", "TIMING_FIELDS", "ResultsFile", "read_results", "repair_results", "row_key",
            "without_timings"]
 
 #: The file name of the results in an experiment's output folder.
 RESULTS = "results.jsonl"
+#: What a run records of its experiment, in the output folder.
+EXPERIMENT_JSON = "experiment.json"
+#: The metrics of a row that the report compares, with their titles (the paper's Tables I and II).
+METRICS = {"information_gain": "Information gain (bits)", "accuracy": "Accuracy score"}
 #: The fields every row has (``error`` is None for a mission that finished).
 FIELDS = ("policy", "planner", "options", "budget", "trial", "seed", "start", "information_gain", "accuracy",
           "uniform_accuracy", "steps", "budget_spent", "spent", "readings", "plan_seconds", "mission_seconds",

@@ -9,18 +9,21 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from .options import ENTRY_POINT_GROUP, Option, OptionError, planner_names
+from ..errors import OptionError, PlannerError
+from .options import ENTRY_POINT_GROUP, Option, planner_names
 
 _LAZY = {
-    "MissionState": "base", "Planner": "base", "PlannerError": "base", "available_planners": "base",
-    "make_planner": "base", "register_planner": "base", "planner_options": "base", "planner_finished": "base",
+    "MissionState": "base", "Planner": "base", "planner_finished": "base", "close_planner": "base",
+    "closing_planner": "base",
+    "available_planners": "registry", "make_planner": "registry", "register_planner": "registry",
+    "planner_options": "registry",
     "FixedPlanner": "builtin", "GreedyPlanner": "builtin", "RandomPlanner": "builtin", "expected_gain": "builtin",
     "check_planner": "check",
 }
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .base import (MissionState, Planner, PlannerError, available_planners, make_planner, planner_finished,
-                       planner_options, register_planner)
+    from .base import MissionState, Planner, close_planner, closing_planner, planner_finished
+    from .registry import available_planners, make_planner, planner_options, register_planner
     from .builtin import FixedPlanner, GreedyPlanner, RandomPlanner, expected_gain
     from .check import check_planner
 
@@ -28,7 +31,7 @@ __all__ = [
     # interface and registry
     "Planner", "MissionState", "PlannerError", "available_planners", "make_planner", "register_planner",
     "ENTRY_POINT_GROUP", "check_planner", "planner_finished", "planner_options", "planner_names", "Option",
-    "OptionError",
+    "OptionError", "close_planner", "closing_planner",
     # built-in planners
     "RandomPlanner", "FixedPlanner", "GreedyPlanner", "expected_gain",
 ]

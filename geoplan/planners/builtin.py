@@ -7,7 +7,8 @@ import numpy as np
 from ..rover import Action, Motion, apply_motion, action_mask
 from ..sensors import Observation, coverage, observe_belief
 from ..mission import Mission
-from .base import MissionState, PlannerError, register_planner
+from ..errors import PlannerError
+from .base import MissionState
 
 __all__ = ["RandomPlanner", "FixedPlanner", "GreedyPlanner", "expected_gain"]
 
@@ -142,10 +143,3 @@ class GreedyPlanner:
     def update(self, action: Action, observation: Observation) -> None:
         pass
 
-
-register_planner("random", RandomPlanner)
-register_planner("fixed", FixedPlanner)
-register_planner("greedy", GreedyPlanner)
-
-# the stronger planners live in modules of their own and register themselves
-from . import greedy_plus, lookahead  # noqa: E402,F401

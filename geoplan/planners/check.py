@@ -13,7 +13,9 @@ import numpy as np
 
 from ..mission import Mission
 from ..rover import action_mask
-from .base import MissionState, PlannerError, make_planner, planner_finished
+from ..errors import PlannerError
+from .base import MissionState, planner_finished
+from .registry import make_planner
 
 __all__ = ["check_planner"]
 

@@ -34,7 +34,8 @@ from knowledge.names import CELL
 from ..mission import Mission
 from ..rover import Action, apply_motion
 from ..sensors import Observation, coverage, observe_belief
-from .base import MissionState, PlannerError, register_planner
+from ..errors import PlannerError
+from .base import MissionState
 
 __all__ = ["GreedyPlusPlanner", "observation_key", "exact_local_gain", "GainEstimator"]
 
@@ -264,5 +265,3 @@ class GreedyPlusPlanner:
         """Distinct observations estimated at the last decision, and every action's score."""
         return {"iterations": self.last_evaluations, "scores": self.last_scores}
 
-
-register_planner("greedy_plus", GreedyPlusPlanner)

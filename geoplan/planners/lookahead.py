@@ -37,7 +37,8 @@ from knowledge.inference.metrics import entropy_bits
 from ..mission import Mission
 from ..rover import Action, apply_motion
 from ..sensors import Observation
-from .base import MissionState, PlannerError, register_planner
+from ..errors import PlannerError
+from .base import MissionState
 from .greedy_plus import GainEstimator, gain_rate, observation_key
 
 __all__ = ["LookaheadPlanner"]
@@ -161,8 +162,6 @@ class LookaheadPlanner:
         """Distinct observations estimated at the last decision, the fitted rate and every score."""
         return {"iterations": self.last_evaluations, "rate": self.last_rate, "scores": self.last_scores}
 
-
-register_planner("lookahead", LookaheadPlanner)
 
 
 def _mark_view(searched: np.ndarray, pose, fp: np.ndarray, sub: int) -> np.ndarray:

@@ -19,6 +19,10 @@ N independent trees in N processes, each with its share of the iterations, their
 statistics summed before the best child is chosen), ``horizon=H`` (random rollouts stop
 after H actions beyond the tree instead of spending the whole budget).  Random rollouts run compiled
 (:mod:`geoplan.planners._rollout`); ``compiled=False`` runs the same rollout in Python.
+
+With ``workers > 1`` the planner holds a process pool from its first decision on:
+``close()`` (or leaving ``with MCTSPlanner(...) as planner:``) shuts it down;
+:func:`geoplan.simulate.run_mission` and the on-board commands close the planners they build.
 """
 
 from __future__ import annotations
@@ -28,14 +32,18 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # pragma: no cover
+    from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from ..mission import Mission
 from ..rover import Action, Pose, action_mask, apply_motion
 from ..sensors import Observation, coverage, observe_belief
-from .base import MissionState, PlannerError, register_planner
+from ..errors import PlannerError
+from .base import MissionState
 
 log = logging.getLogger(__name__)
 
@@ -163,7 +171,8 @@ class MCTSPlanner:
         if workers < 1:
             raise PlannerError("mcts needs at least 1 worker")
         self.workers = int(workers)
-        self._pool: Any = None
+        #: the processes of the root-parallel search (workers > 1), started at the first decision
+        self._pool: ProcessPoolExecutor | None = None
         # the random rollout runs compiled (geoplan.planners._rollout); the informed one in Python
         self.compiled = bool(compiled) and rollout == "random"
         self._warned = False
@@ -260,10 +269,9 @@ class MCTSPlanner:
 
     def _parallel(self, state: MissionState) -> dict[int, tuple[int, float]]:
         """Root-parallel search: independent trees in ``workers`` processes, root statistics summed."""
-        from concurrent.futures import ProcessPoolExecutor
-
         if self._pool is None:
             import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
 
             # 'spawn': workers start clean (no copied locks or compiled-code state from this process)
             self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"))
@@ -313,12 +321,23 @@ class MCTSPlanner:
     def update(self, action: Action, observation: Observation) -> None:
         pass
 
+    def close(self) -> None:
+        """Shut down the processes of the root-parallel search, if any were started; a later
+        decision starts new ones.  Calling it again does nothing."""
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> "MCTSPlanner":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def diagnostics(self) -> dict:
         """Iterations of the last decision and its root children (visits, mean reward, UCB)."""
         return {"iterations": self.last_iterations, "root": self.last_report, "rollout": self.rollout_mode}
 
-
-register_planner("mcts", MCTSPlanner)
 
 
 def _root_statistics(state: MissionState, seed: int, options: dict) -> dict[int, tuple[int, float]]:

@@ -12,7 +12,7 @@ This module imports only the standard library.
 >>> check_options("greedy", GREEDY, {"samplez": 5})
 Traceback (most recent call last):
 ...
-geoplan.planners.options.OptionError: planner 'greedy' does not take the option 'samplez'; did you mean 'samples'? (options of greedy: samples)
+geoplan.errors.OptionError: planner 'greedy' does not take the option 'samplez'; did you mean 'samples'? (options of greedy: samples)
 """
 
 from __future__ import annotations
@@ -23,17 +23,13 @@ from dataclasses import dataclass
 from importlib.metadata import entry_points
 from typing import Any
 
-from knowledge.errors import GeoplanError
+from ..errors import OptionError
 
 #: the entry-point group of planner plug-ins
 ENTRY_POINT_GROUP = "geoplan.planners"
 
 __all__ = ["ENTRY_POINT_GROUP", "Option", "OptionError", "check_options", "BUILTIN_OPTIONS", "BUILTIN_PLANNERS", "planner_names",
            "describe", "GREEDY", "MCTS", "GREEDY_PLUS", "LOOKAHEAD"]
-
-
-class OptionError(GeoplanError, ValueError):
-    """A planner option is unknown, of the wrong type or out of range."""
 
 
 @dataclass(frozen=True)

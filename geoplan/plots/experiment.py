@@ -19,7 +19,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-    from ..experiments.report import Summary
+    from ..experiments.summary import Summary
 
 __all__ = ["budget_figure", "distribution_figure", "paired_figure", "write_figures"]
 
@@ -43,7 +43,7 @@ def _colour(i: int) -> str:
 
 def budget_figure(summary: "Summary") -> "Figure":
     """Mean (error bars: one standard deviation) against budget, per policy; the paper's dashed."""
-    from ..experiments.report import METRICS
+    from ..experiments.results import METRICS
 
     fig = _figure(9.0, 3.8)
     axes = fig.subplots(1, len(METRICS))
@@ -81,7 +81,7 @@ def budget_figure(summary: "Summary") -> "Figure":
 
 def distribution_figure(summary: "Summary", by_cell: ByCell) -> "Figure":
     """Box plots of every trial's score per policy; one row per metric, one column per budget."""
-    from ..experiments.report import METRICS
+    from ..experiments.results import METRICS
 
     nb = len(summary.budgets)
     fig = _figure(max(3.2 * nb, 4.5), 6.4)
@@ -107,7 +107,7 @@ def distribution_figure(summary: "Summary", by_cell: ByCell) -> "Figure":
 
 def paired_figure(summary: "Summary") -> "Figure":
     """Mean paired difference B - A with 1.96 standard errors, per pair; one row per metric."""
-    from ..experiments.report import METRICS
+    from ..experiments.results import METRICS
 
     nb = len(summary.budgets)
     pairs = [(a, b) for pr in summary.paired for a, b in [(pr.a, pr.b)]]

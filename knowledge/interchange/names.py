@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-
+from ..errors import NodeNameError
 from ..names import node_name, parse_node_name
 from ._common import _PORTABLE
 
@@ -61,11 +61,11 @@ def tiled_name(name: str) -> str:
 
     Raises
     ------
-    ValueError
-        If ``name`` is not a portable tiled name.
+    NodeNameError
+        If ``name`` is not a portable tiled name (a ``ValueError``).
     """
     m = _PORTABLE.match(name)
     if not m:
-        raise ValueError(f"'{name}' is not the portable name of a tiled node (e.g. 'L__r2_c3')")
+        raise NodeNameError(f"'{name}' is not the portable name of a tiled node (e.g. 'L__r2_c3')")
     inst = int(m["i"]) if m["i"] is not None else None
     return node_name(m["var"], (int(m["r"]), int(m["c"])), inst, int(m["k"] or 0))
