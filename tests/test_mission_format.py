@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import yaml
 
-from geoplan import mission as mission_module
+from geoplan.mission import checker as mission_checker, sensor_checks
 from geoplan.cli import main
 from geoplan.mission import (is_mission_file, load_mission, parse_cell_coverage, validate_mission)
 from geoplan.planners import MissionState, _rollout
@@ -75,9 +75,9 @@ def test_schema_is_valid_and_describes_every_property() -> None:
 
 def test_schema_keys_are_the_loaders_keys() -> None:
     schema = load_mission_schema()
-    assert set(schema["properties"]) == set(mission_module._TOP)
-    assert set(schema["$defs"]["motion"]["properties"]) == set(mission_module._MOTION_KEYS)
-    assert set(schema["$defs"]["sensor"]["properties"]) == set(mission_module._SENSOR_KEYS)
+    assert set(schema["properties"]) == set(mission_checker.TOP_KEYS)
+    assert set(schema["$defs"]["motion"]["properties"]) == set(mission_checker.MOTION_KEYS)
+    assert set(schema["$defs"]["sensor"]["properties"]) == set(sensor_checks.SENSOR_KEYS)
     assert set(schema["$defs"]["sensor"]["properties"]["kind"]["enum"]) == {"footprint", "local"}
 
 

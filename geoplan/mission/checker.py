@@ -25,13 +25,13 @@ from ..sensors import SensorSpec
 from .core import Mission
 from .sensor_checks import SensorChecks
 
-__all__ = ["MissionChecker", "FORMAT"]
+__all__ = ["MissionChecker", "FORMAT", "TOP_KEYS", "MOTION_KEYS"]
 
 #: the format version of mission files (``geoplan-mission: 1``)
 FORMAT = 1
-_TOP = ("geoplan-mission", "name", "description", "knowledge", "grid", "truth", "rover", "sensors", "budget",
+TOP_KEYS = ("geoplan-mission", "name", "description", "knowledge", "grid", "truth", "rover", "sensors", "budget",
         "fixed", "obstacles")
-_MOTION_KEYS = ("turn", "advance", "cost")
+MOTION_KEYS = ("turn", "advance", "cost")
 
 
 class MissionChecker(SensorChecks):
@@ -44,8 +44,8 @@ class MissionChecker(SensorChecks):
                      "file", "give the mission file (it starts with 'geoplan-mission: 1' and names its knowledge "
                      "file under 'knowledge:'; docs/mission-format.md), or the pack's folder", key="geoplan")
             self.d.raise_if_errors()
-        top = self.mapping(root, "the mission file", _TOP, ("geoplan-mission", "knowledge", "grid", "rover", "sensors",
-                                                          "budget"))
+        top = self.mapping(root, "the mission file", TOP_KEYS, ("geoplan-mission", "knowledge", "grid", "rover",
+                                                              "sensors", "budget"))
         if top is None:
             self.d.raise_if_errors()
             raise KnowledgeError("the mission file is not a mapping", self.path)
@@ -190,7 +190,7 @@ class MissionChecker(SensorChecks):
         m = self.mapping(node, what, [] if node is None or node.kind != "mapping" else list(node.value))
         out = []
         for name, mn in (m or {}).items():
-            mm = self.mapping(mn, f"motion '{name}'", _MOTION_KEYS)
+            mm = self.mapping(mn, f"motion '{name}'", MOTION_KEYS)
             if mm is None:
                 continue
             turn = self.number(mm.get("turn"), f"turn of '{name}'", -7, 7, True, 0)

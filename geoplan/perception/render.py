@@ -20,6 +20,7 @@ import numpy as np
 from scipy import ndimage
 from skimage.draw import polygon as draw_polygon
 
+from ..errors import PerceptionError
 from .config import PerceptionConfig
 
 __all__ = ["RockTruth", "Scene", "render_scene", "render_ground", "render_uv", "place_rocks"]
@@ -184,7 +185,7 @@ def render_uv(config: PerceptionConfig, state: int, rng: np.random.Generator) ->
     drawn from the state's range; (H, W, 3) uint8."""
     sc = config.scene
     if sc.uv_patches is None:
-        raise ValueError("the perception file declares no UV scene (scene.uv_patches)")
+        raise PerceptionError("the perception file declares no UV scene (scene.uv_patches)")
     h, w = config.camera.height, config.camera.width
     share = rng.uniform(*sc.uv_patches[state])
     field_ = _smooth_noise((h, w), 12.0, rng)

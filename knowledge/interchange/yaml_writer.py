@@ -10,6 +10,7 @@ from functools import lru_cache
 import numpy as np
 import yaml
 
+from ..errors import KnowledgeError
 from ..language import CELL, Domain, KnowledgeModel, Variable
 from ..names import NAME_RE
 from ._common import KEYED_MAX_ROWS, KEYED_MAX_STATES
@@ -20,7 +21,7 @@ def _num(x: float) -> str:
     """A float as YAML reads it back exactly (``repr`` precision)."""
     value = float(x)
     if not math.isfinite(value):
-        raise ValueError(f"cannot write the probability {value}")
+        raise KnowledgeError(f"cannot write the probability {value}: a table holds a number that is not finite")
     text = repr(value)
     mantissa, e, exponent = text.partition("e")
     if e and "." not in mantissa:  # YAML 1.1 reads '1e-05' as text, '1.0e-05' as a number
