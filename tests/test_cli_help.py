@@ -127,7 +127,7 @@ def test_a_keyword_typeerror_inside_an_undeclared_constructor_is_not_disguised(
     from geoplan.planners import registry
 
     monkeypatch.setattr(registry, "_REGISTERED", dict(registry._REGISTERED))
-    register_planner("buggy_plugin", _BuggyPlugin)
+    register_planner("buggy_plugin", _BuggyPlugin)  # type: ignore[arg-type]  # never built, so never plans
     assert planner_options("buggy_plugin") is None
     with pytest.raises(TypeError, match="unexpected keyword argument 'width'") as info:
         make_planner("buggy_plugin", small, np.random.default_rng(0), depth=2)

@@ -10,6 +10,11 @@ Every key is described in docs/mission-format.md; the JSON Schema of the format 
 Beyond the shape of each key, a mission must be able to end (docs/model.md section 9): no
 action of the planners and no whole cycle of the fixed pattern may cost nothing, and the
 budget must afford at least one action.
+
+The modules: :mod:`.core` (the :class:`Mission` object, where mission files are found),
+:mod:`.checker` (the checks of the file and of the mission as a whole), :mod:`.sensor_checks`
+(the sensors' keys) and :mod:`._common` (the diagnostics and typed node readers every checker
+of geoplan's files shares, :class:`CheckerBase`).
 """
 
 from __future__ import annotations

@@ -7,6 +7,11 @@ belief's predictive, each folded in before the next is drawn, docs/model.md sect
 
 The rover's map (:class:`RoverMap`) remembers which sub-cells it has searched and which
 instance each sub-cell holds, so that a rock seen twice is recognised as the same rock.
+
+The modules: :mod:`.spec` (a mission's sensor, its cell-coverage rule, the engine it needs),
+:mod:`.rover_map`, :mod:`.observation` (readings and their JSON form), :mod:`.view` (what a
+footprint covers), :mod:`.truth` (readings of the world) and :mod:`.belief` (readings folded
+into the belief, or sampled from it).
 """
 
 from __future__ import annotations
