@@ -5,14 +5,16 @@ every reading from the belief as updated by the readings before it (docs/model.m
 as :func:`geoplan.planners.mcts.rollout_reward` does in Python (a density given the target
 makes each cell's count of new instances evidence, folded in as :meth:`Belief.survey` does),
 and undoes every change before returning.  The belief's arrays travel as the kernels' tuples ``S, P, W``
-(:mod:`knowledge.inference.kernels`); the rest are plain arrays prepared by
-:class:`RolloutArrays`.
+(:mod:`knowledge.inference.kernels`, from ``Belief.kernel_arrays()``); the rest are plain arrays
+prepared by :class:`RolloutArrays`.  What the rollout reads of the belief is
+:class:`knowledge.inference.interface.CompiledTreeBelief`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +25,9 @@ from knowledge.language import CELL
 from ..mission import Mission
 from ..rover import STEPS
 from ..sensors import RoverMap
+
+if TYPE_CHECKING:  # pragma: no cover
+    from knowledge.inference.interface import CompiledTreeBelief
 
 __all__ = ["RolloutArrays", "prepare", "rollout"]
 
@@ -75,7 +80,7 @@ def supported(mission: Mission, belief) -> bool:
     return unsupported_reason(mission, belief) is None
 
 
-def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> RolloutArrays:
+def prepare(mission: Mission, belief: CompiledTreeBelief, rmap: RoverMap, spare: int = 20000) -> RolloutArrays:
     """Arrays of ``mission`` and ``rmap`` for :func:`rollout`; reserves ``spare`` new copies
     (a rollout that would need more stops early)."""
     p = belief.plan
@@ -135,14 +140,16 @@ def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> Rol
     nxt = -np.ones(cap, dtype=np.int64)
     pos = np.zeros((cap, 2), dtype=np.int64)
     cop = np.zeros(cap, dtype=np.int64)
+    if known and plate is not None:  # the root copy of each known instance
+        cop[: len(known)] = belief.instance_handles(
+            plate, [((sy // rmap.subgrid, sx // rmap.subgrid), i) for (_, sx, sy), i in known])
     for k, ((_, sx, sy), i) in enumerate(known):
         cell = (sy // rmap.subgrid) * mission.cols + sx // rmap.subgrid
         pos[k] = (sx, sy)
-        cop[k] = belief._instances[(plate, (sy // rmap.subgrid, sx // rmap.subgrid))][i][0]
         nxt[k] = head[cell]
         head[cell] = k
     cell_unit = -np.ones((len(p.type_first), n_cells), dtype=np.int64)
-    for (t, (r, c)), cid in belief._cell_units.items():
+    for (t, (r, c)), cid in belief.cell_units.items():
         cell_unit[t, r * mission.cols + c] = cid
     belief.reserve(belief.n_copies + spare)
     n = belief.n_copies

@@ -204,22 +204,19 @@ def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> Clu
     for k, ((_, sx, sy), i) in enumerate(known):
         cell = (sy // rmap.subgrid) * mission.cols + sx // rmap.subgrid
         pos[k] = (sx, sy)
-        row[k] = belief._instances[(plate, (sy // rmap.subgrid, sx // rmap.subgrid))][i]
+        row[k] = belief.instance_handles(plate, [((sy // rmap.subgrid, sx // rmap.subgrid), i)])[0]
         nxt[k] = head[cell]
         head[cell] = k
     # room: factors, edges and instance rows for ``spare`` more
     n_f, n_e = belief.n_f, belief.n_e
-    if n_f + spare > len(belief.fh):
-        belief._grow_factors(n_f + spare)
+    belief.reserve(n_f + spare)
     if plate is not None:
-        lam = belief._lam[plate]
-        n_lam = len(belief._inst_f[plate])
-        if n_lam + spare > len(lam):
-            grown = np.zeros((n_lam + spare, lam.shape[1]))
-            grown[: len(lam)] = lam
-            belief._lam[plate] = lam = grown
+        factors = belief.instance_factors(plate)
+        n_lam = len(factors)
+        belief.reserve_instances(plate, n_lam + spare)
+        lam = belief.instance_lam(plate)
         inst_f = np.zeros(n_lam + spare, dtype=np.int64)
-        inst_f[:n_lam] = belief._inst_f[plate]
+        inst_f[:n_lam] = factors
     else:
         lam, n_lam, inst_f = np.zeros((spare + 1, 1)), 0, np.zeros(spare + 1, dtype=np.int64)
     cap_f = len(belief.fh)

@@ -168,7 +168,7 @@ class GainEstimator:
             belief, rmap = st.belief, st.rmap
             assert isinstance(belief, Belief)  # compiled samples run on the tree engine only (see __init__)
             arr = _rollout.prepare(st.mission, belief, rmap, spare=self._spare)
-            S, P, W = belief._S(), belief.plan.arrays, belief._W
+            S, P, W = belief.kernel_arrays()
             pose, budget = st.pose, float(st.budget)
 
             def run(a: int, rng: np.random.Generator) -> float:

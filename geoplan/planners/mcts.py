@@ -93,7 +93,7 @@ def rollout_reward(state: MissionState, sequence: list[int], rng: np.random.Gene
     steps = 0
     # on the general engine rollouts use its cheap local updates, as the compiled rollout does
     local = getattr(belief, "engine", "") == "cluster"
-    with (belief.trial(local=True) if local else belief.trial()), rmap.trial():  # type: ignore[call-arg]
+    with belief.trial(local=local), rmap.trial():
         k = 0
         while True:
             if k < len(sequence):
@@ -299,7 +299,7 @@ class MCTSPlanner:
 
             return run_cluster
         arr = _rollout.prepare(state.mission, belief, rmap)
-        S, P, W = belief._S(), belief.plan.arrays, belief._W
+        S, P, W = belief.kernel_arrays()
 
         def run(seq: list[int]) -> float:
             gain, _, _ = _rollout.rollout(np.array(seq, dtype=np.int64), pose.x, pose.y, pose.heading, budget, rng,
