@@ -247,8 +247,6 @@ class ClusterBelief(ClusterSampling, ClusterSurveys):
         return self.refine(tol=tol)
 
     # -- marginals -------------------------------------------------------------------------
-
-    # -- marginals -------------------------------------------------------------------------
     def marginal(self, variable: str, cell: Cell, instance: int | None = None) -> np.ndarray:
         """Marginal of any latent variable copy, shape (K,)."""
         cell = self._cell(cell)
