@@ -100,7 +100,8 @@ def test_planners_and_sensors_use_only_the_interface() -> None:
     assert not unknown, f"not in knowledge.inference.interface: {unknown}"
     # the scan sees something: the interface is what these files use
     used = {attr for path in USERS for _, attr in _belief_attributes(path)}
-    assert {"trial", "update", "sample_readings", "kernel_arrays", "instance_lam"} <= used
+    assert {"trial", "update", "sample_readings", "kernel_arrays", "instance_lam", "instance_ids",
+            "instance_copies"} <= used
 
 
 def test_the_scan_catches_a_private_read(tmp_path: Path) -> None:
@@ -122,6 +123,9 @@ def test_tree_accessors_show_the_state(mars: knowledge.KnowledgeModel) -> None:
     assert len(P) == len(b.plan.arrays) and all(x is y for x, y in zip(P, b.plan.arrays))
     handle = b.instance_handles("rock", [((2, 0), rock)])
     assert b.copy_type[handle[0]] in b.plan.types_on("rock") and b.copy_cell[handle[0]] == 6
+    assert b.instance_copies[("rock", (2, 0))][rock][0] == handle[0] and ("rock", (0, 0)) not in b.instance_copies
+    with pytest.raises(TypeError):
+        b.instance_copies[("rock", (0, 0))] = [[1]]  # type: ignore[index]  # read only
     b.reserve(500)
     assert len(b.lam) >= 500 and b.kernel_arrays()[0][2] is b.lam  # fresh tuples after growing
 
@@ -146,6 +150,7 @@ def test_cluster_accessors_show_the_state(mars: knowledge.KnowledgeModel) -> Non
     b.reserve(cap + 10)
     assert len(b.fh) == cap + 10 and len(b.mw) == cap + 10
     assert list(b.instance_handles("rock", [((0, 1), 2), ((0, 1), 0)])) == [2, 0]
+    assert b.instance_ids[("rock", (0, 1))] == [0, 1, 2] and len(b.instance_ids) == 1
 
 
 def test_the_tree_trial_takes_the_interface_argument(mars: knowledge.KnowledgeModel) -> None:

@@ -140,12 +140,11 @@ def prepare(mission: Mission, belief: CompiledTreeBelief, rmap: RoverMap, spare:
     nxt = -np.ones(cap, dtype=np.int64)
     pos = np.zeros((cap, 2), dtype=np.int64)
     cop = np.zeros(cap, dtype=np.int64)
-    if known and plate is not None:  # the root copy of each known instance
-        cop[: len(known)] = belief.instance_handles(
-            plate, [((sy // rmap.subgrid, sx // rmap.subgrid), i) for (_, sx, sy), i in known])
+    copies, inst_plate = belief.instance_copies, plate or ""  # known is empty when there is no plate
     for k, ((_, sx, sy), i) in enumerate(known):
         cell = (sy // rmap.subgrid) * mission.cols + sx // rmap.subgrid
         pos[k] = (sx, sy)
+        cop[k] = copies[(inst_plate, (sy // rmap.subgrid, sx // rmap.subgrid))][i][0]  # the instance's root copy
         nxt[k] = head[cell]
         head[cell] = k
     cell_unit = -np.ones((len(p.type_first), n_cells), dtype=np.int64)

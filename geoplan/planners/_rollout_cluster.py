@@ -204,7 +204,7 @@ def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> Clu
     for k, ((_, sx, sy), i) in enumerate(known):
         cell = (sy // rmap.subgrid) * mission.cols + sx // rmap.subgrid
         pos[k] = (sx, sy)
-        row[k] = belief.instance_handles(plate, [((sy // rmap.subgrid, sx // rmap.subgrid), i)])[0]
+        row[k] = belief.instance_ids[(plate, (sy // rmap.subgrid, sx // rmap.subgrid))][i]
         nxt[k] = head[cell]
         head[cell] = k
     # room: factors, edges and instance rows for ``spare`` more

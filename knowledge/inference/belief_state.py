@@ -140,6 +140,12 @@ class TreeState(GridViews):
         return plate in self.plan.density_target
 
     @property
+    def instance_copies(self) -> Mapping[tuple[str, Cell], list[list[int]]]:
+        """Per (plate, cell), the unit copies of each instance it holds, root unit first (a
+        read-only view; the lists are the belief's own: do not change them)."""
+        return MappingProxyType(self._instances)
+
+    @property
     def cell_units(self) -> Mapping[tuple[int, Cell], int]:
         """The copy of each cell-plate unit made so far, by (unit type, cell) (a read-only view)."""
         return MappingProxyType(self._cell_units)

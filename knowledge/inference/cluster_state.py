@@ -22,7 +22,8 @@ Updates propagate by the residual schedule of :mod:`knowledge.inference.cluster_
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -310,6 +311,13 @@ class ClusterState(GridViews):
         id; rows past the instances are spare.  The live array (compiled callers write into it
         and restore it); it is replaced when it grows."""
         return self._lam[plate]
+
+    @property
+    def instance_ids(self) -> Mapping[tuple[str, Cell], list[int]]:
+        """Per (plate, cell), the id of each instance it holds (its row in :meth:`instance_lam`
+        and :meth:`instance_factors`; a read-only view, the lists are the belief's own: do not
+        change them)."""
+        return MappingProxyType(self._instances)
 
     def instance_factors(self, plate: str) -> np.ndarray:
         """The factor of each instance of ``plate``, by instance id (a copy, int64)."""

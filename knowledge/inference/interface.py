@@ -108,9 +108,6 @@ class PlannerBelief(Protocol):
     def add_instances(self, plate: str, cell: Cell, n: int) -> list[int]:
         """Add ``n`` instances of ``plate`` to ``cell``; their indices."""
 
-    def instance_handles(self, plate: str, members: Sequence[tuple[Cell, int]]) -> np.ndarray:
-        """Per instance ``(cell, index)`` of ``plate``, the engine's handle of it (int64)."""
-
     def update(self, variable: str, cell: Cell, value: Reading, instance: int | None = None) -> float:
         """Fold one reading in; the change of the targets' joint entropy (bits)."""
 
@@ -156,6 +153,10 @@ class CompiledTreeBelief(PlannerBelief, Protocol):
     gst: np.ndarray
 
     @property
+    def instance_copies(self) -> Mapping[tuple[str, Cell], list[list[int]]]:
+        """Per (plate, cell), the unit copies of each instance, root unit first (read only)."""
+
+    @property
     def cell_units(self) -> Mapping[tuple[int, Cell], int]:
         """The copy of each cell-plate unit made so far, by (unit type, cell) (read only)."""
 
@@ -192,6 +193,10 @@ class CompiledClusterBelief(PlannerBelief, Protocol):
     enext: np.ndarray
     ef: np.ndarray
     eslot: np.ndarray
+
+    @property
+    def instance_ids(self) -> Mapping[tuple[str, Cell], list[int]]:
+        """Per (plate, cell), the id of each instance (read only)."""
 
     def reserve(self, capacity: int) -> None:
         """Room for ``capacity`` factors without reallocating."""
