@@ -375,80 +375,6 @@ def journal_cell(c, logloc, bel, ent, head, journal, jcount) -> None:
 
 
 @njit(cache=True)
-def _send(f, tol, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent,
-          tidx, ccard, scratch_kc, scratch_w, tmp, changes, moved, mark, n_moved, journal, jcount, old_h, old_w):
-    """Re-send factor f and update the cells whose message moved by more than ``tol``; append
-    them to ``moved`` (once each, by ``mark``).  A cell's belief is updated in place, by the
-    ratio of its new message to the old one (a full rebuild where the old one is near zero).
-    Returns (status, n_moved)."""
-    journal_factor(f, mh, mw, G, journal, jcount)
-    kc = bel.shape[1]
-    p = fp[f]
-    kp = fkp[f]
-    W = win_idx.shape[2]
-    for x in range(kc):
-        old_h[x] = mh[f, x]
-    for j in range(W):
-        for a in range(kp):
-            old_w[j, a] = mw[f, j, a]
-    status = update_factor(f, 0.0, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc, head, enext, ef, eslot,
-                           cdec, bel, scratch_kc[0], scratch_kc[1], tmp[0], scratch_w[0], scratch_kc[2],
-                           scratch_w[1], changes)
-    if status != OK:
-        return status, n_moved
-    h = fh[f]
-    kid = fk[f]
-    for j in range(-1, W):
-        if j < 0:
-            k = h
-            d = changes[0]
-        else:
-            k = win_idx[kid, h, j]
-            if k < 0 or k == h:
-                continue
-            d = changes[1 + j]
-        if d <= tol:
-            continue
-        _journal_cell(k, logloc, bel, ent, head, journal, jcount)
-        safe = True
-        tot = 0.0
-        if j < 0:
-            for x in range(kc):
-                if old_h[x] < 1e-150:
-                    safe = False
-                    break
-            if safe:
-                for x in range(kc):
-                    bel[k, x] *= mh[f, x] / old_h[x]
-                    tot += bel[k, x]
-        else:
-            for a in range(kp):
-                if old_w[j, a] < 1e-150:
-                    safe = False
-                    break
-            if safe:
-                for x in range(kc):
-                    a = cdec[p, x]
-                    bel[k, x] *= mw[f, j, a] / old_w[j, a]
-                    tot += bel[k, x]
-        if safe and tot > 1e-250 and np.isfinite(tot):
-            for x in range(kc):
-                bel[k, x] /= tot
-            if not journal[0]:  # with the journal on the caller takes the entropies at the end
-                ent[k] = cluster_entropy(bel[k], tidx, cdec, ccard, tmp[1])
-        else:
-            status = recompute(k, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx, ccard, tmp[1],
-                               scratch_kc[3])
-            if status != OK:
-                return status, n_moved
-        if mark[k] == 0:
-            mark[k] = 1
-            moved[n_moved] = k
-            n_moved += 1
-    return OK, n_moved
-
-
-@njit(cache=True)
 def local_update(seeds, n_seeds, moved, n_moved, mark, spread, tol, n_ck, fh, fk, fp, fkp, G, mh, mw, win_idx,
                  win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx, ccard, scratch_kc, scratch_w, tmp,
                  changes, journal, jcount):
@@ -467,31 +393,238 @@ def local_update(seeds, n_seeds, moved, n_moved, mark, spread, tol, n_ck, fh, fk
     :func:`journal_factor`) and ``ent`` is not kept up to date (the caller computes the
     entropies of the journalled cells when it needs them).  Returns (status, number of
     cells in ``moved``).
+
+    A re-send is :func:`update_factor` without damping, then each cell whose message moved
+    by more than ``tol`` is updated in place by the ratio of its new message to the old one
+    (a full rebuild where the old one is near zero) and appended to ``moved`` (once each, by
+    ``mark``).  It is written out here, in one function body, rather than calling
+    :func:`update_factor` and the cavity helpers: every call of a compiled function with
+    many array arguments costs an atomic reference count up and down per array, which made
+    up about 40% of a rollout's time (the arithmetic, and its order, are those of
+    :func:`update_factor`, so both give the same messages bit for bit).
     """
     n_cells = bel.shape[0]
+    kc = bel.shape[1]
+    W = win_idx.shape[2]
+    cav = scratch_kc[0]
+    full = scratch_kc[1]
+    newh = scratch_kc[2]
+    out = scratch_kc[3]
     old_h = scratch_kc[4]  # the rows past those update_factor uses
+    E = scratch_w[0]
+    neww = scratch_w[1]
     old_w = scratch_w[2]
+    q = tmp[0]
+    tmp1 = tmp[1]
+    jon, jc, jc_ids, j_log, j_bel, j_ent, j_head = journal[0], journal[1], journal[2], journal[3], journal[4], \
+        journal[5], journal[6]
+    jf, jf_ids, j_mh, j_mw, j_G = journal[7], journal[8], journal[9], journal[10], journal[11]
     for r in range(n_moved):
         mark[moved[r]] = 1
     status = OK
-    for r in range(n_seeds):
-        status, n_moved = _send(seeds[r], tol, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc, head, enext,
-                                ef, eslot, cdec, bel, ent, tidx, ccard, scratch_kc, scratch_w, tmp, changes, moved,
-                                mark, n_moved, journal, jcount, old_h, old_w)
-        if status != OK:
-            break
     n1 = n_moved
-    if status == OK and spread:
-        for r in range(n1):
-            c = moved[r]
-            for i in range(n_ck):
-                status, n_moved = _send(i * n_cells + c, tol, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc,
-                                        head, enext, ef, eslot, cdec, bel, ent, tidx, ccard, scratch_kc, scratch_w,
-                                        tmp, changes, moved, mark, n_moved, journal, jcount, old_h, old_w)
+    phase = 0    # 0: the seeds, 1: the spread
+    t = 0
+    while True:
+        if phase == 0:
+            if t >= n_seeds:
+                n1 = n_moved
+                if not spread or n_ck == 0:
+                    break
+                phase = 1
+                t = 0
+                continue
+            f = seeds[t]
+        else:
+            if t >= n1 * n_ck:
+                break
+            f = (t % n_ck) * n_cells + moved[t // n_ck]
+        t += 1
+        # -- journal the factor (journal_factor) -------------------------------------
+        if jon and f < jf.shape[0] and not jf[f]:
+            jf[f] = True
+            jf_ids[jcount[1]] = f
+            jcount[1] += 1
+            for x in range(mh.shape[1]):
+                j_mh[f, x] = mh[f, x]
+                for a in range(G.shape[2]):
+                    j_G[f, x, a] = G[f, x, a]
+            for j in range(mw.shape[1]):
+                for a in range(mw.shape[2]):
+                    j_mw[f, j, a] = mw[f, j, a]
+        h = fh[f]
+        kid = fk[f]
+        p = fp[f]
+        kp = fkp[f]
+        for x in range(kc):
+            old_h[x] = mh[f, x]
+        for j in range(W):
+            for a in range(kp):
+                old_w[j, a] = mw[f, j, a]
+        # -- update_factor(f, damping 0): the host's cavity (_cavity_host) --------------
+        safe = True
+        for x in range(kc):
+            if mh[f, x] < _TINY:
+                safe = False
+                break
+        if safe:
+            tot = 0.0
+            for x in range(kc):
+                cav[x] = bel[h, x] / mh[f, x]
+                tot += cav[x]
+        else:
+            tot = _product(h, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, cav)
+        if tot > 0.0:
+            for x in range(kc):
+                cav[x] /= tot
+        # w_h G(x, p(x)) and the E_j
+        wh = 0.0
+        for j in range(W):
+            if win_idx[kid, h, j] == h:
+                wh = win_w[kid, h, j]
+        for x in range(kc):
+            newh[x] = wh * G[f, x, cdec[p, x] if p >= 0 else 0]
+        for j in range(W):
+            k = win_idx[kid, h, j]
+            if k < 0 or k == h:
+                continue
+            # the cavity of window cell k on the parent (_cavity_parent)
+            for a in range(kp):
+                q[a] = 0.0
+            safe = True
+            for a in range(kp):
+                if mw[f, j, a] < _TINY:
+                    safe = False
+            if safe:
+                for x in range(kc):
+                    q[cdec[p, x]] += bel[k, x]
+                for a in range(kp):
+                    q[a] /= mw[f, j, a]
+            else:
+                _product(k, f, j, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, full)
+                for x in range(kc):
+                    q[cdec[p, x]] += full[x]
+            tot = 0.0
+            for a in range(kp):
+                tot += q[a]
+            if tot > 0.0:
+                for a in range(kp):
+                    q[a] /= tot
+            wj = win_w[kid, h, j]
+            for x in range(kc):
+                s = 0.0
+                for a in range(kp):
+                    s += q[a] * G[f, x, a]
+                E[j, x] = s
+                newh[x] += wj * s
+        C = 0.0
+        for x in range(kc):
+            C += cav[x] * newh[x]
+        if not (C > 0.0) or not np.isfinite(C):
+            status = IMPOSSIBLE
+            break
+        # window messages; A(p) is the same for every window cell (held in q, free by now)
+        for j in range(W + 1):
+            changes[j] = 0.0
+        if p >= 0:
+            for a in range(kp):
+                A = 0.0
+                for x in range(kc):
+                    A += cav[x] * G[f, x, a]
+                q[a] = A
+        for j in range(W):
+            k = win_idx[kid, h, j]
+            if k < 0 or k == h:
+                continue
+            wj = win_w[kid, h, j]
+            B = 0.0
+            for x in range(kc):
+                B += cav[x] * E[j, x]
+            tot = 0.0
+            for a in range(kp):
+                v = wj * q[a] + C - wj * B
+                if v < 0.0:
+                    v = 0.0
+                neww[j, a] = v
+                tot += v
+            d = 0.0
+            for a in range(kp):
+                v = neww[j, a] / tot
+                if abs(v - mw[f, j, a]) > d:
+                    d = abs(v - mw[f, j, a])
+                mw[f, j, a] = v
+            changes[1 + j] = d
+        # host message, normalised
+        tot = 0.0
+        for x in range(kc):
+            tot += newh[x]
+        d = 0.0
+        for x in range(kc):
+            v = newh[x] / tot
+            if abs(v - mh[f, x]) > d:
+                d = abs(v - mh[f, x])
+            mh[f, x] = v
+        changes[0] = d
+        # -- the cells whose message moved ----------------------------------------------
+        for j in range(-1, W):
+            if j < 0:
+                k = h
+                d = changes[0]
+            else:
+                k = win_idx[kid, h, j]
+                if k < 0 or k == h:
+                    continue
+                d = changes[1 + j]
+            if d <= tol:
+                continue
+            if jon and not jc[k]:  # journal the cell (_journal_cell)
+                jc[k] = True
+                jc_ids[jcount[0]] = k
+                jcount[0] += 1
+                for x in range(kc):
+                    j_log[k, x] = logloc[k, x]
+                    j_bel[k, x] = bel[k, x]
+                j_ent[k] = ent[k]
+                j_head[k] = head[k]
+            safe = True
+            tot = 0.0
+            if j < 0:
+                for x in range(kc):
+                    if old_h[x] < 1e-150:
+                        safe = False
+                        break
+                if safe:
+                    for x in range(kc):
+                        bel[k, x] *= mh[f, x] / old_h[x]
+                        tot += bel[k, x]
+            else:
+                for a in range(kp):
+                    if old_w[j, a] < 1e-150:
+                        safe = False
+                        break
+                if safe:
+                    for x in range(kc):
+                        a = cdec[p, x]
+                        bel[k, x] *= mw[f, j, a] / old_w[j, a]
+                        tot += bel[k, x]
+            if safe and tot > 1e-250 and np.isfinite(tot):
+                for x in range(kc):
+                    bel[k, x] /= tot
+                if not jon:  # with the journal on the caller takes the entropies at the end
+                    ent[k] = cluster_entropy(bel[k], tidx, cdec, ccard, tmp1)
+            else:
+                status = recompute(k, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx, ccard, tmp1,
+                                   out)
                 if status != OK:
                     break
-            if status != OK:
-                break
+            if mark[k] == 0:
+                mark[k] = 1
+                moved[n_moved] = k
+                n_moved += 1
+        if status != OK:
+            break
+    if phase == 0:
+        n1 = n_moved
     for r in range(n_moved):
         mark[moved[r]] = 0
     return status, n1
