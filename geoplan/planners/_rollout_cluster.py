@@ -283,9 +283,9 @@ def _draw(p, n, rng) -> int:
 
 
 @njit(cache=True)
-def _add_factor(host, kid, par, kp, Gsrc, n_f, n_e, st, win_idx) -> int:
+def _add_factor(host, kid, par, kp, Gsrc, n_f, n_e, fh, fk, fp, fkp, G, mh, mw, inq, head, enext, ef, eslot,
+                win_idx) -> int:
     """A new factor (host, window kid, parent par) with table Gsrc (Kc, kp); returns n_e after."""
-    _, _, _, fh, fk, fp, fkp, G, mh, mw, inq, _, head, enext, ef, eslot, _, _ = st
     kc = G.shape[1]
     fh[n_f] = host
     fk[n_f] = kid
@@ -316,41 +316,25 @@ def _add_factor(host, kid, par, kp, Gsrc, n_f, n_e, st, win_idx) -> int:
 
 
 @njit(cache=True)
-def _local(seed, n_seed, cell, st, plan, scr, moved, mark, n_ck, tol, journal, jcount, spread=True, n_given=0):
-    """The engine's local update (cluster_kernels.local_update) from factor ``seed`` (if
-    ``n_seed``) or from ``cell`` whose local factor changed (if ``cell >= 0``: normalised and
-    rebuilt here first), journalled."""
-    logloc, bel, ent, fh, fk, fp, fkp, G, mh, mw, inq, queue, head, enext, ef, eslot, _, _ = st
-    win_idx, win_w, cdec, tidx, ccard = plan
-    skc, sw, tmp, changes = scr
-    n_moved = n_given
-    if cell >= 0:
-        CK.journal_cell(cell, logloc, bel, ent, head, journal, jcount)
-        m = -np.inf
+def _rebuild_cell(cell, logloc, bel, ent, head, enext, ef, eslot, mh, mw, fp, cdec, tidx, ccard, tmp1, out, journal,
+                  jcount) -> int:
+    """Cell ``cell``'s local factor changed: journal it, shift it to a maximum of 0 and rebuild
+    its belief (before the local update spreads it)."""
+    CK.journal_cell(cell, logloc, bel, ent, head, journal, jcount)
+    m = -np.inf
+    for x in range(logloc.shape[1]):
+        if logloc[cell, x] > m:
+            m = logloc[cell, x]
+    if m > -np.inf:
         for x in range(logloc.shape[1]):
-            if logloc[cell, x] > m:
-                m = logloc[cell, x]
-        if m > -np.inf:
-            for x in range(logloc.shape[1]):
-                logloc[cell, x] -= m
-        status = CK.recompute(cell, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx, ccard, tmp[1],
-                              skc[3])
-        if status != CK.OK:
-            return status, 0
-        moved[0] = cell
-        n_moved = 1
-    queue[0] = seed
-    return CK.local_update(queue, n_seed, moved, n_moved, mark, spread, tol, n_ck, fh, fk, fp, fkp, G, mh, mw, win_idx,
-                           win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx, ccard, skc, sw, tmp, changes,
-                           journal, jcount)
+            logloc[cell, x] -= m
+    return CK.recompute(cell, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx, ccard, tmp1, out)
 
 
 @njit(cache=True)
-def _instance_posterior(f, lrow, st, plan, pl, post, cav, q, skc) -> None:
+def _instance_posterior(f, lrow, logloc, bel, fh, fp, mh, mw, head, enext, ef, eslot, lam, win_idx, win_w, cdec, psi,
+                        kid, par, kp, post, cav, q) -> None:
     """P(instance joint | evidence) of the instance of factor f (ClusterBelief._instance_posterior)."""
-    logloc, bel, ent, fh, fk, fp, fkp, G, mh, mw, inq, _, head, enext, ef, eslot, lam, _ = st
-    win_idx, win_w, cdec, tidx, ccard = plan
-    psi, kid, par, kp = pl[0], pl[1], pl[2], pl[3]
     kc = bel.shape[1]
     ki = psi.shape[2]
     hst = fh[f]
@@ -436,8 +420,10 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
     (plan, skc, sw, tmp, changes, jc, jc_ids, j_log, j_bel, j_ent, j_head, jf, jf_ids, j_mh, j_mw, j_G,
      jl, jl_ids, j_lam, flips, heads, bucket, queue) = scratch
     win_idx, win_w, cdec, tidx, ccard = plan
-    scr = (skc, sw, tmp, changes)
     jr = (True, jc, jc_ids, j_log, j_bel, j_ent, j_head, jf, jf_ids, j_mh, j_mw, j_G)
+    seed1 = np.zeros(1, dtype=np.int64)  # the factor a local update starts from
+    tmp1 = tmp[1]
+    skc3 = skc[3]
     moved = np.zeros(rows * cols, dtype=np.int64)
     mark = np.zeros(rows * cols, dtype=np.int64)
     vmoved = np.zeros(rows * cols, dtype=np.int64)
@@ -472,6 +458,7 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
     rcells = np.empty(n_cells, dtype=np.int64)
     members = np.empty(room_i, dtype=np.int64)     # instance rows read in this view, in order
     post = np.zeros(ki)
+    lamx = np.zeros(ki)
     cav = np.zeros(kc)
     qv = np.zeros(max(pkp, 1))
     col = np.zeros(kc)
@@ -649,7 +636,13 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
                     CK.journal_cell(ci, logloc, bel, ent, head, jr, counts)
                     for xx in range(kc):
                         logloc[ci, xx] += math.log(col[xx] / mx) if col[xx] > 0.0 else -np.inf
-                    status, _ = _local(0, 0, ci, st, plan, scr, moved, mark, n_ck, tol, jr, counts)
+                    status = _rebuild_cell(ci, logloc, bel, ent, head, enext, ef, eslot, mh, mw, fp, cdec, tidx, ccard,
+                                           tmp1, skc3, jr, counts)
+                    if status == CK.OK:
+                        moved[0] = ci
+                        status, _ = CK.local_update(seed1, 0, moved, 1, mark, True, tol, n_ck, fh, fk, fp, fkp, G, mh,
+                                                    mw, win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent,
+                                                    tidx, ccard, skc, sw, tmp, changes, jr, counts)
                 else:
                     kp = rkp[rd]
                     flat = True
@@ -666,9 +659,13 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
                         kk = win_idx[kid, ci, j]
                         if kk >= 0:
                             CK.journal_cell(kk, logloc, bel, ent, head, jr, counts)
-                    n_e = _add_factor(ci, kid, rpar[rd], kp, Gk, n_f, n_e, st, win_idx)
+                    n_e = _add_factor(ci, kid, rpar[rd], kp, Gk, n_f, n_e, fh, fk, fp, fkp, G, mh, mw, inq, head,
+                                      enext, ef, eslot, win_idx)
                     n_f += 1
-                    status, _ = _local(n_f - 1, 1, -1, st, plan, scr, moved, mark, n_ck, tol, jr, counts)
+                    seed1[0] = n_f - 1
+                    status, _ = CK.local_update(seed1, 1, moved, 0, mark, True, tol, n_ck, fh, fk, fp, fkp, G, mh, mw,
+                                                win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx,
+                                                ccard, skc, sw, tmp, changes, jr, counts)
         if status != CK.OK:
             break
         # -- instances: the known ones in view, then new ones drawn from the density -------
@@ -735,7 +732,8 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
                 for ii in range(ki):
                     lam[lr, ii] = 0.0
                 inst_f[lr] = n_f
-                n_e = _add_factor(ci, pkid, ppar, pkp, Gflat, n_f, n_e, st, win_idx)
+                n_e = _add_factor(ci, pkid, ppar, pkp, Gflat, n_f, n_e, fh, fk, fp, fkp, G, mh, mw, inq, head, enext,
+                                  ef, eslot, win_idx)
                 n_f += 1
                 e = n_inst
                 n_inst += 1
@@ -770,7 +768,13 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
                     CK.journal_cell(ci, logloc, bel, ent, head, jr, counts)
                     for xx in range(kc):
                         logloc[ci, xx] += term[xx] - mx
-                    status, _ = _local(0, 0, ci, st, plan, scr, moved, mark, n_ck, tol, jr, counts)
+                    status = _rebuild_cell(ci, logloc, bel, ent, head, enext, ef, eslot, mh, mw, fp, cdec, tidx, ccard,
+                                           tmp1, skc3, jr, counts)
+                    if status == CK.OK:
+                        moved[0] = ci
+                        status, _ = CK.local_update(seed1, 0, moved, 1, mark, True, tol, n_ck, fh, fk, fp, fkp, G, mh,
+                                                    mw, win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent,
+                                                    tidx, ccard, skc, sw, tmp, changes, jr, counts)
                     if status != CK.OK:
                         break
         if status != CK.OK:
@@ -780,7 +784,8 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
         for r in range(n_m):
             lr = members[r]
             f = inst_f[lr]
-            _instance_posterior(f, lr, st, plan, pl, post, cav, qv, skc)
+            _instance_posterior(f, lr, logloc, bel, fh, fp, mh, mw, head, enext, ef, eslot, lam, win_idx, win_w, cdec,
+                                psi, pkid, ppar, pkp, post, cav, qv)
             si = _draw(post, ki, rng)
             if lr < n_old_l and not jl[lr]:
                 jl[lr] = True
@@ -808,17 +813,42 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
                 break
             for ii in range(ki):
                 lam[lr, ii] -= mx
-            CK.instance_table(psi, lam[lr], Gi)
+            # CK.instance_table(psi, lam[lr], Gi), without its allocation
+            mx = -np.inf
+            for ii in range(ki):
+                if lam[lr, ii] > mx:
+                    mx = lam[lr, ii]
+            for ii in range(ki):
+                lamx[ii] = np.exp(lam[lr, ii] - mx)
+            for xx in range(psi.shape[0]):
+                for aa in range(psi.shape[1]):
+                    gs = 0.0
+                    for ii in range(ki):
+                        gs += psi[xx, aa, ii] * lamx[ii]
+                    Gi[xx, aa] = gs
             gm = 0.0
             for xx in range(kc):
                 for aa in range(pkp):
                     if Gi[xx, aa] > gm:
                         gm = Gi[xx, aa]
-            CK.journal_factor(f, mh, mw, G, jr, counts)
+            if f < jf.shape[0] and not jf[f]:  # CK.journal_factor (f older than the rollout)
+                jf[f] = True
+                jf_ids[counts[1]] = f
+                counts[1] += 1
+                for xx in range(kc):
+                    j_mh[f, xx] = mh[f, xx]
+                    for aa in range(G.shape[2]):
+                        j_G[f, xx, aa] = G[f, xx, aa]
+                for j in range(W):
+                    for aa in range(mw.shape[2]):
+                        j_mw[f, j, aa] = mw[f, j, aa]
             for xx in range(kc):
                 for aa in range(pkp):
                     G[f, xx, aa] = Gi[xx, aa] / gm
-            status, n1 = _local(f, 1, -1, st, plan, scr, moved, mark, n_ck, tol, jr, counts, False)
+            seed1[0] = f
+            status, n1 = CK.local_update(seed1, 1, moved, 0, mark, False, tol, n_ck, fh, fk, fp, fkp, G, mh, mw,
+                                         win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx, ccard,
+                                         skc, sw, tmp, changes, jr, counts)
             if status != CK.OK:
                 break
             for r1 in range(n1):
@@ -832,7 +862,9 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
             moved[r1] = vmoved[r1]
             vmark[vmoved[r1]] = 0
         if status == CK.OK and n_v > 0:
-            status, _ = _local(0, 0, -1, st, plan, scr, moved, mark, n_ck, tol, jr, counts, True, n_v)
+            status, _ = CK.local_update(seed1, 0, moved, n_v, mark, True, tol, n_ck, fh, fk, fp, fkp, G, mh, mw,
+                                        win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx, ccard,
+                                        skc, sw, tmp, changes, jr, counts)
     # -- the gain, then undo ------------------------------------------------------------
     gain = 0.0
     for r in range(counts[0]):
