@@ -420,7 +420,15 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
     (plan, skc, sw, tmp, changes, jc, jc_ids, j_log, j_bel, j_ent, j_head, jf, jf_ids, j_mh, j_mw, j_G,
      jl, jl_ids, j_lam, flips, heads, bucket, queue) = scratch
     win_idx, win_w, cdec, tidx, ccard = plan
-    jr = (True, jc, jc_ids, j_log, j_bel, j_ent, j_head, jf, jf_ids, j_mh, j_mw, j_G)
+    # the counts and flags passed to CK.local_update, _draw and _sort_by are run-time values
+    # (read from an array, compared), never literal constants: numba compiles one
+    # specialisation of a function per combination of literal arguments (a variable that
+    # starts at a literal 0 counts too); these are the types ClusterBelief passes, so one
+    # compiled local_update serves both
+    counts = np.zeros(2, dtype=np.int64)   # journal lengths: cells, factors
+    zero, one = counts[0], counts[0] + 1
+    yes, no = n_f >= 0, n_f < 0
+    jr = (yes, jc, jc_ids, j_log, j_bel, j_ent, j_head, jf, jf_ids, j_mh, j_mw, j_G)
     seed1 = np.zeros(1, dtype=np.int64)  # the factor a local update starts from
     tmp1 = tmp[1]
     skc3 = skc[3]
@@ -433,7 +441,6 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
     n_cells = rows * cols
     n_old_l = n_lam
     n0_f = n_f
-    counts = np.zeros(2, dtype=np.int64)   # journal lengths: cells, factors
     n_jl = 0
     n_flip = 0
     n_h = 0
@@ -516,7 +523,7 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
         if s < 0:
             continue
         # -- the footprint: touched cells, sub-cells in view, new sub-cells by cell -----
-        n_tc = 0
+        n_tc = zero
         cx = cy = ux = uy = vx = vy = a0 = a1 = hw = 0.0
         if kind[s] == FOOTPRINT:
             along, across, off = fpr[s, 0], fpr[s, 1], fpr[s, 2]
@@ -604,7 +611,7 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
                 else:
                     kid = rkid[rd]
                     par = rpar[rd]
-                    nw = 0
+                    nw = zero
                     for j in range(W):
                         if win_idx[kid, ci, j] >= 0:
                             wbuf[nw] = win_w[kid, ci, j]
@@ -640,9 +647,9 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
                                            tmp1, skc3, jr, counts)
                     if status == CK.OK:
                         moved[0] = ci
-                        status, _ = CK.local_update(seed1, 0, moved, 1, mark, True, tol, n_ck, fh, fk, fp, fkp, G, mh,
-                                                    mw, win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent,
-                                                    tidx, ccard, skc, sw, tmp, changes, jr, counts)
+                        status, _ = CK.local_update(seed1, zero, moved, one, mark, yes, tol, n_ck, fh, fk, fp, fkp, G,
+                                                    mh, mw, win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel,
+                                                    ent, tidx, ccard, skc, sw, tmp, changes, jr, counts)
                 else:
                     kp = rkp[rd]
                     flat = True
@@ -663,9 +670,9 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
                                       enext, ef, eslot, win_idx)
                     n_f += 1
                     seed1[0] = n_f - 1
-                    status, _ = CK.local_update(seed1, 1, moved, 0, mark, True, tol, n_ck, fh, fk, fp, fkp, G, mh, mw,
-                                                win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx,
-                                                ccard, skc, sw, tmp, changes, jr, counts)
+                    status, _ = CK.local_update(seed1, one, moved, zero, mark, yes, tol, n_ck, fh, fk, fp, fkp, G, mh,
+                                                mw, win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent,
+                                                tidx, ccard, skc, sw, tmp, changes, jr, counts)
         if status != CK.OK:
             break
         # -- instances: the known ones in view, then new ones drawn from the density -------
@@ -772,15 +779,15 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
                                            tmp1, skc3, jr, counts)
                     if status == CK.OK:
                         moved[0] = ci
-                        status, _ = CK.local_update(seed1, 0, moved, 1, mark, True, tol, n_ck, fh, fk, fp, fkp, G, mh,
-                                                    mw, win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent,
-                                                    tidx, ccard, skc, sw, tmp, changes, jr, counts)
+                        status, _ = CK.local_update(seed1, zero, moved, one, mark, yes, tol, n_ck, fh, fk, fp, fkp, G,
+                                                    mh, mw, win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel,
+                                                    ent, tidx, ccard, skc, sw, tmp, changes, jr, counts)
                     if status != CK.OK:
                         break
         if status != CK.OK:
             break
         # the readings of every instance in view, drawn and folded in one by one
-        n_v = 0
+        n_v = zero
         for r in range(n_m):
             lr = members[r]
             f = inst_f[lr]
@@ -846,7 +853,7 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
                 for aa in range(pkp):
                     G[f, xx, aa] = Gi[xx, aa] / gm
             seed1[0] = f
-            status, n1 = CK.local_update(seed1, 1, moved, 0, mark, False, tol, n_ck, fh, fk, fp, fkp, G, mh, mw,
+            status, n1 = CK.local_update(seed1, one, moved, zero, mark, no, tol, n_ck, fh, fk, fp, fkp, G, mh, mw,
                                          win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx, ccard,
                                          skc, sw, tmp, changes, jr, counts)
             if status != CK.OK:
@@ -862,7 +869,7 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
             moved[r1] = vmoved[r1]
             vmark[vmoved[r1]] = 0
         if status == CK.OK and n_v > 0:
-            status, _ = CK.local_update(seed1, 0, moved, n_v, mark, True, tol, n_ck, fh, fk, fp, fkp, G, mh, mw,
+            status, _ = CK.local_update(seed1, zero, moved, n_v, mark, yes, tol, n_ck, fh, fk, fp, fkp, G, mh, mw,
                                         win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx, ccard,
                                         skc, sw, tmp, changes, jr, counts)
     # -- the gain, then undo ------------------------------------------------------------
