@@ -466,6 +466,9 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
     members = np.empty(room_i, dtype=np.int64)     # instance rows read in this view, in order
     post = np.zeros(ki)
     lamx = np.zeros(ki)
+    icav = np.zeros(kc)
+    inew = np.zeros(kc)
+    iold = np.zeros(kc)
     cav = np.zeros(kc)
     qv = np.zeros(max(pkp, 1))
     col = np.zeros(kc)
@@ -852,12 +855,82 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
             for xx in range(kc):
                 for aa in range(pkp):
                     G[f, xx, aa] = Gi[xx, aa] / gm
-            seed1[0] = f
-            status, n1 = CK.local_update(seed1, one, moved, zero, mark, no, tol, n_ck, fh, fk, fp, fkp, G, mh, mw,
-                                         win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx, ccard,
-                                         skc, sw, tmp, changes, jr, counts)
-            if status != CK.OK:
-                break
+            hst = fh[f]
+            solo = ppar < 0  # no kernel parent and no window cell besides the host
+            wh = 0.0
+            for j in range(W):
+                kw = win_idx[pkid, hst, j]
+                if kw == hst:
+                    wh = win_w[pkid, hst, j]
+                elif kw >= 0:
+                    solo = False
+            if solo:
+                # CK.local_update from seed f without spread, written out for this factor (the
+                # host's message only; the same arithmetic in the same order, hence the same
+                # beliefs bit for bit): one call of local_update per instance read costs
+                # a reference count up and down for each of its ~45 arrays
+                n1 = 0
+                safe = True
+                for xx in range(kc):
+                    iold[xx] = mh[f, xx]
+                    if mh[f, xx] < 1e-280:  # CK._TINY
+                        safe = False
+                if safe:
+                    tot = 0.0
+                    for xx in range(kc):
+                        icav[xx] = bel[hst, xx] / mh[f, xx]
+                        tot += icav[xx]
+                else:
+                    tot = CK._product(hst, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, icav)
+                if tot > 0.0:
+                    for xx in range(kc):
+                        icav[xx] /= tot
+                for xx in range(kc):
+                    inew[xx] = wh * G[f, xx, 0]
+                C = 0.0
+                for xx in range(kc):
+                    C += icav[xx] * inew[xx]
+                if not (C > 0.0) or not np.isfinite(C):
+                    status = CK.IMPOSSIBLE
+                    break
+                tot = 0.0
+                for xx in range(kc):
+                    tot += inew[xx]
+                d = 0.0
+                for xx in range(kc):
+                    v = inew[xx] / tot
+                    if abs(v - mh[f, xx]) > d:
+                        d = abs(v - mh[f, xx])
+                    mh[f, xx] = v
+                if d > tol:
+                    CK.journal_cell(hst, logloc, bel, ent, head, jr, counts)
+                    safe = True
+                    for xx in range(kc):
+                        if iold[xx] < 1e-150:
+                            safe = False
+                            break
+                    tot = 0.0
+                    if safe:
+                        for xx in range(kc):
+                            bel[hst, xx] *= mh[f, xx] / iold[xx]
+                            tot += bel[hst, xx]
+                    if safe and tot > 1e-250 and np.isfinite(tot):
+                        for xx in range(kc):
+                            bel[hst, xx] /= tot
+                    else:
+                        status = CK.recompute(hst, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx,
+                                              ccard, tmp1, skc3)
+                        if status != CK.OK:
+                            break
+                    moved[0] = hst
+                    n1 = 1
+            else:
+                seed1[0] = f
+                status, n1 = CK.local_update(seed1, one, moved, zero, mark, no, tol, n_ck, fh, fk, fp, fkp, G, mh, mw,
+                                             win_idx, win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx,
+                                             ccard, skc, sw, tmp, changes, jr, counts)
+                if status != CK.OK:
+                    break
             for r1 in range(n1):
                 c1 = moved[r1]
                 if vmark[c1] == 0:
