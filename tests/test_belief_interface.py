@@ -25,7 +25,7 @@ from knowledge.inference import cluster as cluster_module
 
 ROOT = Path(__file__).resolve().parents[1]
 #: where the planners and sensors live: what they use of a belief is the interface
-USERS = sorted((ROOT / "geoplan" / "planners").glob("*.py")) + [ROOT / "geoplan" / "sensors.py"]
+USERS = sorted((ROOT / "geoplan" / "planners").glob("*.py")) + sorted((ROOT / "geoplan" / "sensors").glob("*.py"))
 #: names a belief goes by in those files
 BELIEF_NAMES = {"belief"}
 

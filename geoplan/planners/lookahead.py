@@ -26,7 +26,10 @@ that starts with it:
   cost over the whole path: Greedy's criterion carried along it.  With one cost per
   footprint action (Mars) this is the path of the largest value.
 
-With ``depth=0`` it is ``greedy_plus``.  The look-ahead reads only geometry and the cells'
+Only footprint sensors that find instances are looked ahead: the coverage value is the
+worth of ground no view has searched, and a second reading of a cell variable still informs
+(a footprint reading cell variables, as remote sensing's, leaves ``V`` at 0: there the
+planner plays as ``greedy_plus``).  With ``depth=0`` it is ``greedy_plus``.  The look-ahead reads only geometry and the cells'
 entropies (no belief update), so a decision costs about what ``greedy_plus``'s does.
 """
 
@@ -37,6 +40,7 @@ import math
 import numpy as np
 
 from knowledge.inference.metrics import entropy_bits
+from knowledge.language import CELL
 
 from ..mission import Mission
 from ..rover import Action, apply_motion
@@ -76,7 +80,11 @@ class LookaheadPlanner:
         self._use = np.zeros(len(acts), dtype=np.bool_)
         for i, a in enumerate(acts):
             spec = mission.sensors[a.sensor] if a.sensor else None
-            if spec is not None and spec.kind == "footprint" and spec.footprint is not None:
+            # the coverage value is the worth of ground no view has searched: right for sensors
+            # that find instances (a second look finds nothing new), not for a footprint reading
+            # cell variables (a second reading of a cell still informs): those are not looked ahead
+            if spec is not None and spec.kind == "footprint" and spec.footprint is not None \
+                    and not _reads_cells(mission, spec.reads):
                 self._fps[i] = (spec.footprint.along, spec.footprint.across, spec.footprint.offset)
                 self._use[i] = True
         self._cost = np.array([mission.cost(a) for a in acts], dtype=float)
@@ -168,6 +176,12 @@ class LookaheadPlanner:
         """Distinct observations estimated at the last decision, the fitted rate and every score."""
         return {"iterations": self.last_evaluations, "rate": self.last_rate, "scores": self.last_scores}
 
+
+
+def _reads_cells(mission: Mission, sensor: str) -> bool:
+    """Whether the knowledge's ``sensor`` has a reading of a cell-plate variable."""
+    model = mission.model
+    return any(model.variables[r].plate == CELL for r in model.sensors[sensor].readings)
 
 
 def _mark_view(searched: np.ndarray, pose, fp: np.ndarray, sub: int) -> np.ndarray:
