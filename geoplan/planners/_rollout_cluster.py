@@ -640,6 +640,8 @@ def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, i
                             flat = False
                     if flat:
                         continue
+                    # (the survey below folds its counts the same way: two inline copies of
+                    # journal + fold + rebuild rather than one more call with ~20 arrays)
                     CK.journal_cell(ci, logloc, bel, ent, head, jr, counts)
                     for xx in range(kc):
                         logloc[ci, xx] += math.log(col[xx] / mx) if col[xx] > 0.0 else -np.inf

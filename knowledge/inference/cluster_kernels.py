@@ -462,6 +462,8 @@ def local_update(seeds, n_seeds, moved, n_moved, mark, spread, tol, n_ck, fh, fk
             for a in range(kp):
                 old_w[j, a] = mw[f, j, a]
         # -- update_factor(f, damping 0): the host's cavity (_cavity_host) --------------
+        # (from here to the window messages this restates update_factor on purpose: a call
+        # per re-send cost 40% of a rollout in reference counts; see the docstring)
         safe = True
         for x in range(kc):
             if mh[f, x] < _TINY:
