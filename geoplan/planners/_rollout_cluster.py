@@ -1,5 +1,11 @@
 """Compiled rollouts for MCTS on the general (cluster) engine.
 
+Why one module over 400 lines: :func:`_play` is written out as one compiled function for
+the reason :mod:`geoplan.planners._rollout` gives (every non-inlined call costs a reference
+count up and down per array argument, and the rollout's calls sit in its innermost loops);
+writing the per-instance re-send into it took the plant model from about 255 to about 616
+MCTS iterations per CPU second (docs/mcts.md).
+
 :func:`rollout` plays an action sequence and then random actions until the budget is spent,
 drawing every reading from the belief as updated by the readings before it, as
 :func:`geoplan.planners.mcts.rollout_reward` does in Python on a

@@ -1,5 +1,10 @@
 """Compiled message rules of the general (cluster) engine (numba, ``cache=True``).
 
+Why one module over 400 lines: :func:`local_update` restates :func:`update_factor` and the
+cavity helpers in one function body (a call per re-send cost about 40% of a rollout in
+reference counts, see its docstring); the two must stay side by side, since they compute
+the same messages bit for bit.
+
 Arrays (see :mod:`knowledge.inference.cluster_plan` and
 :class:`~knowledge.inference.cluster.ClusterBelief`):
 

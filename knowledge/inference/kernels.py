@@ -1,5 +1,10 @@
 """Compiled message rules of the online engine (numba, ``cache=True``; compiled on first use).
 
+Why one module over 400 lines: its functions are one family of ``inline="always"`` helpers
+and the sweeps and updates built from them, all on the same three tuples of arrays; a helper
+inlined from another module would tie two cache keys together for no seam in the code, and
+a non-inlined call pays a reference count up and down per array argument.
+
 Every function works on plain arrays so that planners can call them from their own compiled
 loops.  The arrays travel in three tuples: the belief's state
 ``S = (copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent)``, the plan's arrays
