@@ -34,8 +34,17 @@ re-sent when the belief of a cell it touches changed by more than ``tol``.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from knowledge._jit import njit
+
+if TYPE_CHECKING:
+    from typing import TypeAlias
+
+    #: the ``journal`` argument of :func:`local_update`: (on, then eleven arrays)
+    Journal: TypeAlias = tuple[bool, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                               np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 __all__ = ["OK", "IMPOSSIBLE", "recompute", "propagate", "cluster_entropy", "local_update"]
 
@@ -46,7 +55,7 @@ _TINY = 1e-280
 
 
 @njit(cache=True)
-def cluster_entropy(b, tidx, cdec, ccard, tmp) -> float:
+def cluster_entropy(b: np.ndarray, tidx: np.ndarray, cdec: np.ndarray, ccard: np.ndarray, tmp: np.ndarray) -> float:
     """Sum over the targets of the entropy (bits) of their marginals in joint belief ``b``."""
     h = 0.0
     for t in range(tidx.shape[0]):
@@ -63,7 +72,9 @@ def cluster_entropy(b, tidx, cdec, ccard, tmp) -> float:
 
 
 @njit(cache=True)
-def _product(c, skip_f, skip_s, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, out) -> float:
+def _product(c: int, skip_f: int, skip_s: int, logloc: np.ndarray, head: np.ndarray, enext: np.ndarray,
+             ef: np.ndarray, eslot: np.ndarray, mh: np.ndarray, mw: np.ndarray, fp: np.ndarray, cdec: np.ndarray,
+             out: np.ndarray) -> float:
     """out = exp(logloc_c - max) * every incoming message except (skip_f, skip_s); returns the sum."""
     kc = out.shape[0]
     m = -np.inf
@@ -104,7 +115,9 @@ def _product(c, skip_f, skip_s, logloc, head, enext, ef, eslot, mh, mw, fp, cdec
 
 
 @njit(cache=True)
-def recompute(c, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx, ccard, tmp, out) -> int:
+def recompute(c: int, logloc: np.ndarray, head: np.ndarray, enext: np.ndarray, ef: np.ndarray, eslot: np.ndarray,
+              mh: np.ndarray, mw: np.ndarray, fp: np.ndarray, cdec: np.ndarray, bel: np.ndarray, ent: np.ndarray,
+              tidx: np.ndarray, ccard: np.ndarray, tmp: np.ndarray, out: np.ndarray) -> int:
     """Rebuild ``bel[c]`` from its local factor and messages; refresh ``ent[c]``."""
     tot = _product(c, -1, -2, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, out)
     if not (tot > 0.0) or not np.isfinite(tot):
@@ -116,7 +129,9 @@ def recompute(c, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tid
 
 
 @njit(cache=True)
-def _cavity_host(f, h, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, out) -> None:
+def _cavity_host(f: int, h: int, logloc: np.ndarray, head: np.ndarray, enext: np.ndarray, ef: np.ndarray,
+                 eslot: np.ndarray, mh: np.ndarray, mw: np.ndarray, fp: np.ndarray, cdec: np.ndarray, bel: np.ndarray,
+                 out: np.ndarray) -> None:
     """The host's belief without this factor's message (division where it is safe)."""
     kc = out.shape[0]
     safe = True
@@ -137,7 +152,9 @@ def _cavity_host(f, h, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ou
 
 
 @njit(cache=True)
-def _cavity_parent(f, s, k, p, kp, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, full, q) -> None:
+def _cavity_parent(f: int, s: int, k: int, p: int, kp: int, logloc: np.ndarray, head: np.ndarray, enext: np.ndarray,
+                   ef: np.ndarray, eslot: np.ndarray, mh: np.ndarray, mw: np.ndarray, fp: np.ndarray,
+                   cdec: np.ndarray, bel: np.ndarray, full: np.ndarray, q: np.ndarray) -> None:
     """q[:kp]: cavity of window cell k on the parent P (k's belief without message (f, s))."""
     kc = full.shape[0]
     for a in range(kp):
@@ -164,8 +181,11 @@ def _cavity_parent(f, s, k, p, kp, logloc, head, enext, ef, eslot, mh, mw, fp, c
 
 
 @njit(cache=True)
-def update_factor(f, damping, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc, head, enext, ef, eslot,
-                  cdec, bel, cav, full, q, E, newh, neww, changes) -> int:
+def update_factor(f: int, damping: float, fh: np.ndarray, fk: np.ndarray, fp: np.ndarray, fkp: np.ndarray,
+                  G: np.ndarray, mh: np.ndarray, mw: np.ndarray, win_idx: np.ndarray, win_w: np.ndarray,
+                  logloc: np.ndarray, head: np.ndarray, enext: np.ndarray, ef: np.ndarray, eslot: np.ndarray,
+                  cdec: np.ndarray, bel: np.ndarray, cav: np.ndarray, full: np.ndarray, q: np.ndarray, E: np.ndarray,
+                  newh: np.ndarray, neww: np.ndarray, changes: np.ndarray) -> int:
     """Recompute factor f's messages against the current cavities and store them.
 
     ``changes[0]`` receives the largest change of the host message and ``changes[1 + j]``
@@ -253,8 +273,12 @@ def update_factor(f, damping, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc
 
 
 @njit(cache=True)
-def propagate(queue, n_queue, inq, max_updates, tol, damping, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w,
-              logloc, head, enext, ef, eslot, cdec, bel, ent, tidx, ccard, scratch_kc, scratch_w, tmp, changes):
+def propagate(queue: np.ndarray, n_queue: int, inq: np.ndarray, max_updates: int, tol: float, damping: float,
+              fh: np.ndarray, fk: np.ndarray, fp: np.ndarray, fkp: np.ndarray, G: np.ndarray, mh: np.ndarray,
+              mw: np.ndarray, win_idx: np.ndarray, win_w: np.ndarray, logloc: np.ndarray, head: np.ndarray,
+              enext: np.ndarray, ef: np.ndarray, eslot: np.ndarray, cdec: np.ndarray, bel: np.ndarray,
+              ent: np.ndarray, tidx: np.ndarray, ccard: np.ndarray, scratch_kc: np.ndarray, scratch_w: np.ndarray,
+              tmp: np.ndarray, changes: np.ndarray) -> tuple[int, int, int]:
     """Residual schedule: re-send queued factors until no belief moves by more than ``tol``.
 
     ``queue`` is a ring buffer of capacity ``len(inq)`` holding ``n_queue`` factors from
@@ -318,7 +342,7 @@ def propagate(queue, n_queue, inq, max_updates, tol, damping, fh, fk, fp, fkp, G
 
 
 @njit(cache=True)
-def instance_table(psi, loglam, out) -> int:
+def instance_table(psi: np.ndarray, loglam: np.ndarray, out: np.ndarray) -> int:
     """G(x, p) = sum_i psi(x, p, i) exp(loglam(i) - max); returns IMPOSSIBLE if lambda is zero."""
     ki = loglam.shape[0]
     m = -np.inf
@@ -340,7 +364,8 @@ def instance_table(psi, loglam, out) -> int:
 
 
 @njit(cache=True)
-def _journal_cell(c, logloc, bel, ent, head, journal, jcount) -> None:
+def _journal_cell(c: int, logloc: np.ndarray, bel: np.ndarray, ent: np.ndarray, head: np.ndarray, journal: Journal,
+                  jcount: np.ndarray) -> None:
     """Save cell c's rows before their first change (when the journal is on)."""
     jon, jc, jc_ids, j_log, j_bel, j_ent, j_head = journal[0], journal[1], journal[2], journal[3], journal[4], \
         journal[5], journal[6]
@@ -356,7 +381,8 @@ def _journal_cell(c, logloc, bel, ent, head, journal, jcount) -> None:
 
 
 @njit(cache=True)
-def journal_factor(f, mh, mw, G, journal, jcount) -> None:
+def journal_factor(f: int, mh: np.ndarray, mw: np.ndarray, G: np.ndarray, journal: Journal,
+                   jcount: np.ndarray) -> None:
     """Save factor f's messages and table before their first change (factors older than the
     journal only: ``jf`` covers them)."""
     jon, jf, jf_ids, j_mh, j_mw, j_G = journal[0], journal[7], journal[8], journal[9], journal[10], journal[11]
@@ -374,15 +400,20 @@ def journal_factor(f, mh, mw, G, journal, jcount) -> None:
 
 
 @njit(cache=True)
-def journal_cell(c, logloc, bel, ent, head, journal, jcount) -> None:
+def journal_cell(c: int, logloc: np.ndarray, bel: np.ndarray, ent: np.ndarray, head: np.ndarray, journal: Journal,
+                 jcount: np.ndarray) -> None:
     """:func:`_journal_cell` for callers outside this module."""
     _journal_cell(c, logloc, bel, ent, head, journal, jcount)
 
 
 @njit(cache=True)
-def local_update(seeds, n_seeds, moved, n_moved, mark, spread, tol, n_ck, fh, fk, fp, fkp, G, mh, mw, win_idx,
-                 win_w, logloc, head, enext, ef, eslot, cdec, bel, ent, tidx, ccard, scratch_kc, scratch_w, tmp,
-                 changes, journal, jcount):
+def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: int, mark: np.ndarray, spread: bool,
+                 tol: float, n_ck: int, fh: np.ndarray, fk: np.ndarray, fp: np.ndarray, fkp: np.ndarray,
+                 G: np.ndarray, mh: np.ndarray, mw: np.ndarray, win_idx: np.ndarray, win_w: np.ndarray,
+                 logloc: np.ndarray, head: np.ndarray, enext: np.ndarray, ef: np.ndarray, eslot: np.ndarray,
+                 cdec: np.ndarray, bel: np.ndarray, ent: np.ndarray, tidx: np.ndarray, ccard: np.ndarray,
+                 scratch_kc: np.ndarray, scratch_w: np.ndarray, tmp: np.ndarray, changes: np.ndarray,
+                 journal: Journal, jcount: np.ndarray) -> tuple[int, int]:
     """The cheap local update of look-ahead trials (planners' rollouts; docs/engine.md).
 
     The factors that received evidence (``seeds``) are re-sent once; then (with ``spread``)

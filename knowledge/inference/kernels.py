@@ -52,7 +52,8 @@ def entropy_bits(p: np.ndarray) -> float:
 
 
 @njit(cache=True, inline="always")
-def unit_likelihood(t, lam_c, type_first, type_size, node_parent, node_card, node_cpt, K, buf, g) -> float:
+def unit_likelihood(t: int, lam_c: np.ndarray, type_first: np.ndarray, type_size: np.ndarray, node_parent: np.ndarray,
+                    node_card: np.ndarray, node_cpt: np.ndarray, K: int, buf: np.ndarray, g: np.ndarray) -> float:
     """Upward pass through unit copy ``lam_c`` of type ``t``: g(l) = P(evidence of the unit | L = l).
 
     lambda_n(x) = lam_n(x) * prod_{children m} sum_{x'} P(x' | x) lambda_m(x')   (leaves first)
@@ -91,7 +92,8 @@ def unit_likelihood(t, lam_c, type_first, type_size, node_parent, node_card, nod
 
 
 @njit(cache=True, inline="always")
-def _cavity(i, c, j, msg, ev, zc, prior, out, row) -> float:
+def _cavity(i: int, c: int, j: int, msg: np.ndarray, ev: np.ndarray, zc: np.ndarray, prior: np.ndarray,
+            out: np.ndarray, row: int) -> float:
     """Cavity belief of the target in cell i with message ``msg[c, j]`` divided out, into
     ``out[row, :K]`` (normalised), and the cavity evidence ev / msg into ``out[row, K:2K]``
     (``out`` has room for both); returns the normaliser."""
@@ -116,7 +118,8 @@ def _cavity(i, c, j, msg, ev, zc, prior, out, row) -> float:
 
 
 @njit(cache=True, inline="always")
-def _window_cavities(c, cell, kern, win_idx, msg, ev, zc, prior, cav) -> int:
+def _window_cavities(c: int, cell: int, kern: int, win_idx: np.ndarray, msg: np.ndarray, ev: np.ndarray,
+                     zc: np.ndarray, prior: np.ndarray, cav: np.ndarray) -> int:
     """The cavity of every cell of copy c's window into ``cav`` (see :func:`_cavity`); returns
     the window size, or -1 if a cavity is impossible."""
     nw = 0
@@ -131,7 +134,9 @@ def _window_cavities(c, cell, kern, win_idx, msg, ev, zc, prior, cav) -> int:
 
 
 @njit(cache=True, inline="always")
-def _mixture_messages(c, g, cell, kern, nw, win_w, msg, damping, cav, mu, expect, norm) -> int:
+def _mixture_messages(c: int, g: np.ndarray, cell: int, kern: int, nw: int, win_w: np.ndarray,
+                      msg: np.ndarray, damping: float, cav: np.ndarray, mu: np.ndarray, expect: np.ndarray,
+                      norm: np.ndarray) -> int:
     """Messages of copy c's mixture factor to its window, given the cavities in ``cav``:
 
         E_k = sum_l b_k^cav(l) g(l),   mu_j(l) = w_j g(l) + sum_{k != j} w_k E_k
@@ -178,7 +183,9 @@ def _mixture_messages(c, g, cell, kern, nw, win_w, msg, damping, cav, mu, expect
 
 
 @njit(cache=True, inline="always")
-def adf_message(c, g, cell, kern, win_idx, win_w, msg, ev, zc, prior, damping, cav, mu, expect, norm) -> int:
+def adf_message(c: int, g: np.ndarray, cell: int, kern: int, win_idx: np.ndarray, win_w: np.ndarray,
+                msg: np.ndarray, ev: np.ndarray, zc: np.ndarray, prior: np.ndarray, damping: float, cav: np.ndarray,
+                mu: np.ndarray, expect: np.ndarray, norm: np.ndarray) -> int:
     """New messages of copy c's mixture factor to each cell of its window (not yet applied),
     computed against the cavities b_k (the current belief with this factor's previous message
     divided out) (docs/model.md section 8.3; :func:`_mixture_messages`).  Fills ``cav``, ``mu`` and
@@ -191,7 +198,7 @@ def adf_message(c, g, cell, kern, win_idx, win_w, msg, ev, zc, prior, damping, c
 
 
 @njit(cache=True, inline="always")
-def _entropy_row(marg, i) -> float:
+def _entropy_row(marg: np.ndarray, i: int) -> float:
     h = 0.0
     for l in range(marg.shape[1]):
         p = marg[i, l]
@@ -201,7 +208,9 @@ def _entropy_row(marg, i) -> float:
 
 
 @njit(cache=True, inline="always")
-def _apply(c, cell, kern, nw, win_idx, msg, ev, zc, mu, cav, norm, marg, ent, track) -> tuple[float, float]:
+def _apply(c: int, cell: int, kern: int, nw: int, win_idx: np.ndarray, msg: np.ndarray, ev: np.ndarray,
+           zc: np.ndarray, mu: np.ndarray, cav: np.ndarray, norm: np.ndarray, marg: np.ndarray, ent: np.ndarray,
+           track: bool) -> tuple[float, float]:
     """Replace copy c's messages by ``mu`` in its window; return (entropy change, largest change).
 
     The new marginal of cell i is its cavity times the new message, cav_j * mu_j / norm_j
@@ -250,7 +259,9 @@ def _apply(c, cell, kern, nw, win_idx, msg, ev, zc, mu, cav, norm, marg, ent, tr
 
 
 @njit(cache=True, inline="always")
-def update_copy(c, chans, liks, node_local, node_liks, S, P, W, track) -> tuple[int, float]:
+def update_copy(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndarray, node_liks: np.ndarray,
+                S: tuple[np.ndarray, ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...],
+                track: bool) -> tuple[int, float]:
     """Fold readings into unit copy c and update the targets in its window.
 
     ``S``, ``P``, ``W``: the belief's state, the plan's arrays and scratch (module docstring).
@@ -338,13 +349,16 @@ def update_copy(c, chans, liks, node_local, node_liks, S, P, W, track) -> tuple[
 
 
 @njit(cache=True)
-def update_one(c, chans, liks, node_local, node_liks, S, P, W, track) -> tuple[int, float]:
+def update_one(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndarray, node_liks: np.ndarray,
+               S: tuple[np.ndarray, ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...],
+               track: bool) -> tuple[int, float]:
     """:func:`update_copy` as a compiled function of its own (for callers outside compiled code)."""
     return update_copy(c, chans, liks, node_local, node_liks, S, P, W, track)
 
 
 @njit(cache=True)
-def update_batch(copies, chans, liks, S, P, W, track) -> tuple[int, float]:
+def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, S: tuple[np.ndarray, ...],
+                 P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...], track: bool) -> tuple[int, float]:
     """Fold ``liks[r]`` (one reading per channel in ``chans``) into copy ``copies[r]`` for each r,
     in order.  Returns (number folded in, total entropy change); stops at the first impossible one.
 
@@ -366,7 +380,8 @@ def update_batch(copies, chans, liks, S, P, W, track) -> tuple[int, float]:
 
 
 @njit(cache=True, inline="always")
-def _mark_window(c, copy_type, copy_cell, type_kernel, win_idx, dirty) -> None:
+def _mark_window(c: int, copy_type: np.ndarray, copy_cell: np.ndarray, type_kernel: np.ndarray, win_idx: np.ndarray,
+                 dirty: np.ndarray) -> None:
     kern = type_kernel[copy_type[c]]
     cell = copy_cell[c]
     for j in range(win_idx.shape[2]):
@@ -377,7 +392,7 @@ def _mark_window(c, copy_type, copy_cell, type_kernel, win_idx, dirty) -> None:
 
 
 @njit(cache=True)
-def _refresh_dirty(dirty, marg, ent) -> float:
+def _refresh_dirty(dirty: np.ndarray, marg: np.ndarray, ent: np.ndarray) -> float:
     """Recompute the cached entropy of the marked cells; return the total change."""
     dh = 0.0
     for i in range(dirty.shape[0]):
@@ -389,7 +404,8 @@ def _refresh_dirty(dirty, marg, ent) -> float:
 
 
 @njit(cache=True)
-def update_node_batch(copies, node, liks, S, P, W, track) -> tuple[int, float]:
+def update_node_batch(copies: np.ndarray, node: int, liks: np.ndarray, S: tuple[np.ndarray, ...], P: tuple[np.ndarray,
+                      ...], W: tuple[np.ndarray, ...], track: bool) -> tuple[int, float]:
     """Like :func:`update_batch` for likelihoods on unit node ``node`` (e.g. bare readings)."""
     none = np.zeros(0, dtype=np.int64)
     none_l = np.zeros((0, liks.shape[1]))
@@ -408,7 +424,8 @@ def update_node_batch(copies, node, liks, S, P, W, track) -> tuple[int, float]:
 
 
 @njit(cache=True)
-def update_core(i, lik, old, ev, zc, marg, ent, prior, tmp) -> tuple[int, float]:
+def update_core(i: int, lik: np.ndarray, old: np.ndarray, ev: np.ndarray, zc: np.ndarray, marg: np.ndarray,
+                ent: np.ndarray, prior: np.ndarray, tmp: np.ndarray) -> tuple[int, float]:
     """Multiply the factor ``lik`` into the target of cell i, dividing ``old`` out first
     (pass ones for a new factor).  Returns (status, entropy change)."""
     K = prior.shape[0]
@@ -448,7 +465,8 @@ def update_core(i, lik, old, ev, zc, marg, ent, prior, tmp) -> tuple[int, float]
 
 
 @njit(cache=True)
-def sweep(n_copies, damping, S, P, W) -> tuple[int, float]:
+def sweep(n_copies: int, damping: float, S: tuple[np.ndarray, ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray,
+          ...]) -> tuple[int, float]:
     """One loopy-BP sweep: every copy re-sends its mixture messages against the current
     cavities (damped).  Returns (status, largest message change)."""
     copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
@@ -470,7 +488,7 @@ def sweep(n_copies, damping, S, P, W) -> tuple[int, float]:
 
 
 @njit(cache=True)
-def refresh_entropy(marg, ent) -> float:
+def refresh_entropy(marg: np.ndarray, ent: np.ndarray) -> float:
     """Recompute the cached entropy of every cell; return their sum (bits)."""
     tot = 0.0
     for i in range(marg.shape[0]):
@@ -480,7 +498,7 @@ def refresh_entropy(marg, ent) -> float:
 
 
 @njit(cache=True, inline="always")
-def _draw(p, n, rng) -> int:
+def _draw(p: np.ndarray, n: int, rng: np.random.Generator) -> int:
     """A state drawn from the unnormalised weights p[:n]."""
     tot = 0.0
     for x in range(n):
@@ -498,7 +516,8 @@ def _draw(p, n, rng) -> int:
 
 
 @njit(cache=True, inline="always")
-def sample_copy(c, chans, out, rng, S, P, W) -> int:
+def sample_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: tuple[np.ndarray, ...],
+                P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...]) -> int:
     """Draw one reading of each channel in ``chans`` of copy c from the belief's predictive.
 
     The unit's root is drawn from
@@ -545,11 +564,13 @@ def sample_copy(c, chans, out, rng, S, P, W) -> int:
         ch = chans[r]
         x = states[chan_node[ch] - f]
         out[r] = _draw(chan_cpt[ch, x], chan_card[ch], rng)
-    return states[0]
+    root: int = states[0]  # (an element of an int64 array: Any to mypy)
+    return root
 
 
 @njit(cache=True, inline="always")
-def sample_update_copy(c, chans, out, rng, S, P, W) -> int:
+def sample_update_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: tuple[np.ndarray,
+                       ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...]) -> int:
     """:func:`sample_copy` then :func:`update_copy` of the readings drawn, with the window's
     cavities computed once for both (the planners' rollouts).  Returns the status."""
     copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
@@ -628,13 +649,16 @@ def sample_update_copy(c, chans, out, rng, S, P, W) -> int:
 
 
 @njit(cache=True)
-def sample_one(c, chans, out, rng, S, P, W) -> int:
+def sample_one(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: tuple[np.ndarray, ...],
+               P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...]) -> int:
     """:func:`sample_copy` as a compiled function of its own (for callers outside compiled code)."""
     return sample_copy(c, chans, out, rng, S, P, W)
 
 
 @njit(cache=True)
-def sample_update_batch(copies, chans, out, rng, S, P, W, track):
+def sample_update_batch(copies: np.ndarray, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator,
+                        S: tuple[np.ndarray, ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...],
+                        track: bool) -> tuple[int, float]:
     """For each copy in turn: draw its readings of ``chans`` from the current belief
     (:func:`sample_copy`), then fold them in (:func:`update_copy`), so that each draw sees the
     readings before it (docs/model.md section 12).  ``out[r, k]`` receives the readings.
@@ -661,7 +685,9 @@ def sample_update_batch(copies, chans, out, rng, S, P, W, track):
 
 
 @njit(cache=True)
-def index_copies(start, end, copy_type, copy_cell, type_kernel, win_idx, cell_head, cell_next, cell_copy, n_e) -> int:
+def index_copies(start: int, end: int, copy_type: np.ndarray, copy_cell: np.ndarray, type_kernel: np.ndarray,
+                 win_idx: np.ndarray, cell_head: np.ndarray, cell_next: np.ndarray, cell_copy: np.ndarray,
+                 n_e: int) -> int:
     """Append copies ``start..end-1`` to the per-cell lists of the copies whose window holds the
     cell (linked lists: ``cell_head[i]``, ``cell_next[e]``, ``cell_copy[e]``); returns the edge count."""
     for c in range(start, end):
@@ -679,7 +705,9 @@ def index_copies(start, end, copy_type, copy_cell, type_kernel, win_idx, cell_he
 
 
 @njit(cache=True)
-def sweep_local(queue, n_queue, inq, cell_head, cell_next, cell_copy, tol, max_updates, S, P, W):
+def sweep_local(queue: np.ndarray, n_queue: int, inq: np.ndarray, cell_head: np.ndarray, cell_next: np.ndarray,
+                cell_copy: np.ndarray, tol: float, max_updates: int, S: tuple[np.ndarray, ...], P: tuple[np.ndarray,
+                ...], W: tuple[np.ndarray, ...]) -> tuple[int, int, bool]:
     """Residual loopy BP: re-send the queued copies; when a copy's message to a cell moves by more
     than ``tol``, queue every other copy whose window holds that cell.  ``queue`` is a ring
     buffer of capacity ``len(inq)`` (one slot per copy).  Returns (status, updates, converged)."""
