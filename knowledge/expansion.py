@@ -10,7 +10,7 @@ building anything, so that a network too large to expand is refused at once.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -119,7 +119,8 @@ def expansion_size(tiled: TiledNetwork) -> tuple[int, int]:
         if v.kernel is None:
             return other
         r = v.kernel.radius
-        return other * kc ** (width(cell[0], tiled.rows, r) * width(cell[1], tiled.cols, r))
+        # (int ** int is Any to mypy: a negative exponent would give a float)
+        return cast(int, other * kc ** (width(cell[0], tiled.rows, r) * width(cell[1], tiled.cols, r)))
 
     nodes = entries = 0
     for v in model.variables.values():

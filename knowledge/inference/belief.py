@@ -19,7 +19,7 @@ the state and its views are :mod:`.belief_state`, surveys and clutter
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Sequence, cast
 
 import numpy as np
 
@@ -291,7 +291,7 @@ class Belief(TreeSampling, TreeSurveys, TreeBP, TreeJournal):
         cell = self._cell(cell)
         p = self.plan
         if variable == p.target:
-            return self.marg[self._flat(cell)].copy()
+            return cast("np.ndarray", self.marg[self._flat(cell)].copy())
         if variable not in p.node_names:
             raise InferenceError(f"'{variable}' has no marginal in the belief (it is a reading; "
                                  "ask for the variable it measures)")
@@ -299,7 +299,7 @@ class Belief(TreeSampling, TreeSurveys, TreeBP, TreeJournal):
         if p.type_bare[t]:
             raise InferenceError(f"'{variable}' is a reading of the target; it has no marginal of its own")
         c = self._unit_copy(t, cell, instance, variable)
-        return self._unit_marginals(c)[n - int(p.type_first[t])]
+        return cast("np.ndarray", self._unit_marginals(c)[n - int(p.type_first[t])])
 
     def _window_mixture(self, c: int) -> np.ndarray:
         """sum_j w_j b_j^cav: the belief of the target the copy's root sees."""

@@ -25,7 +25,7 @@ hands them out.
 from __future__ import annotations
 
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping, cast
 
 import numpy as np
 
@@ -54,7 +54,7 @@ class TreeState(GridViews):
     #: the targets' marginals when :meth:`converge` last ran (set there)
     _conv_marg: np.ndarray
     #: the per-cell index of the copies whose window holds the cell (set by ``_copy_index``)
-    _cidx: list
+    _cidx: list[Any]
 
     def __init__(self, model: KnowledgeModel, rows: int, cols: int, capacity: int = 64,
                  plan: OnlinePlan | None = None) -> None:
@@ -119,7 +119,7 @@ class TreeState(GridViews):
     # -- views ---------------------------------------------------------------------------
     @property
     def target(self) -> str:
-        return self.plan.target
+        return cast(str, self.plan.target)
 
     def target_marginals(self) -> np.ndarray:
         """Marginals of the target, shape (rows, cols, K)."""
@@ -150,7 +150,7 @@ class TreeState(GridViews):
         """The copy of each cell-plate unit made so far, by (unit type, cell) (a read-only view)."""
         return MappingProxyType(self._cell_units)
 
-    def kernel_arrays(self) -> tuple[tuple, tuple, tuple]:
+    def kernel_arrays(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
         """The tuples ``(S, P, W)`` the compiled kernels and rollouts take: the state arrays,
         the plan's arrays and the scratch buffers, as they are now (call again after
         :meth:`reserve`, which may replace the state arrays)."""
@@ -207,7 +207,7 @@ class TreeState(GridViews):
         if instance is None or not 0 <= instance < len(insts):
             raise InferenceError(f"cell {cell} holds {len(insts)} instance(s) of '{plate}'; "
                                  f"{variable} needs an existing instance index, got {instance}")
-        return insts[instance][self.plan.types_on(plate).index(t)]
+        return cast(int, insts[instance][self.plan.types_on(plate).index(t)])
 
     def _lik(self, variable: str, value: Reading) -> np.ndarray:
         v = self.model.variables[variable]
@@ -228,11 +228,11 @@ class TreeState(GridViews):
             out[: v.card] = arr / arr.max()
         return out
 
-    def _kernel_args(self) -> tuple:
+    def _kernel_args(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...], tuple[np.ndarray, ...], bool]:
         """(S, P, W, track): the state, plan and scratch tuples of :mod:`kernels`, tracking entropy."""
         return self._S(), self.plan.arrays, self._W, True
 
-    def _S(self) -> tuple:
+    def _S(self) -> tuple[np.ndarray, ...]:
         return (self.copy_type, self.copy_cell, self.lam, self.msg, self.gst, self.ev, self.zc, self.marg, self.ent)
 
     def _impossible(self, readings: Mapping[str, Reading], instance: int | None, cell: Cell,

@@ -11,7 +11,7 @@ The instance-count posterior of :class:`~knowledge.inference.grid.GridViews` rea
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from typing import Any, Mapping, cast
 
 import numpy as np
 
@@ -95,7 +95,7 @@ class TreeSurveys(TreeState):
             log = log + survey_log_likelihood(pr, n, found)
         if not np.any(np.isfinite(log)):
             return None
-        return np.exp(log - log[np.isfinite(log)].max())
+        return cast("np.ndarray", np.exp(log - log[np.isfinite(log)].max()))
 
     # -- detections that may be clutter (docs/model.md section 10.3) ---------------------------
     def may_be_clutter(self, plate: str, cell: Cell, instance: int, detection: float, false_detection: float) -> None:
@@ -124,7 +124,7 @@ class TreeSurveys(TreeState):
 
     def _root_of(self, plate: str) -> str:
         """The one variable of ``plate`` whose parents lie outside it (the unit's root)."""
-        roots = [v.name for v in self.model.variables.values() if v.plate == plate
+        roots: list[str] = [v.name for v in self.model.variables.values() if v.plate == plate
                  and v.name in self.plan.node_names and all(self.model.variables[q].plate != plate for q in v.parents)]
         if len(roots) != 1:
             raise InferenceError(f"clutter needs one root variable of '{plate}', found {', '.join(roots) or 'none'}")

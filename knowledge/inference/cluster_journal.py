@@ -37,7 +37,7 @@ class _Snapshot:
     n_e: int
     arrays: dict[str, np.ndarray]
     lam: dict[str, np.ndarray]
-    registry: tuple
+    registry: tuple[Any, ...]
 
 
 _C = TypeVar("_C", bound="ClusterJournal")

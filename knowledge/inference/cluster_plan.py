@@ -25,11 +25,15 @@ kernel are local evidence on their cluster (added in log space).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from ..errors import KnowledgeError
 from ..language import CELL, KnowledgeModel
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..language import Variable
 
 __all__ = ["ClusterPlan", "PlatePlan", "compile_cluster_plan", "cluster_unsupported_reason", "MAX_CLUSTER"]
 
@@ -46,7 +50,7 @@ def _is_channel(model: KnowledgeModel, name: str) -> bool:
     return v.plate == CELL or all(model.variables[q].plate != CELL for q in v.parents)
 
 
-def _has_kernel(v) -> bool:
+def _has_kernel(v: Variable) -> bool:
     return v.kernel is not None and v.kernel.radius > 0
 
 
@@ -144,10 +148,10 @@ def _windows(model: KnowledgeModel, kernel_vars: list[str], rows: int, cols: int
     return idx, wts
 
 
-def _cpt_lookup(v, parent_states: dict[str, np.ndarray], child_states: np.ndarray) -> np.ndarray:
+def _cpt_lookup(v: Variable, parent_states: dict[str, np.ndarray], child_states: np.ndarray) -> np.ndarray:
     """P(v = child_states | parents = parent_states), elementwise over broadcast arrays."""
     index = (child_states,) + tuple(parent_states[p] for p in v.parents)
-    return v.table[index]
+    return cast("np.ndarray", v.table[index])
 
 
 def cluster_unsupported_reason(model: KnowledgeModel) -> str | None:

@@ -9,7 +9,7 @@ drawn.  Counts of unseen instances are drawn from the density given the cell's s
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence, cast
 
 import numpy as np
 
@@ -62,7 +62,7 @@ class ClusterSampling(ClusterState):
                     q = q / q.sum()
                     pred += w * np.einsum("x,p,xpi->i", cav, q, pp.psi)
         post = pred * np.exp(self._lam[plate][i])
-        return post / post.sum()
+        return cast("np.ndarray", post / post.sum())
 
     def _cavity_product(self, c: int, f: int, slot: int) -> np.ndarray:
         p = self.plan

@@ -23,7 +23,7 @@ Updates propagate by the residual schedule of :mod:`knowledge.inference.cluster_
 from __future__ import annotations
 
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping, cast
 
 import numpy as np
 
@@ -36,6 +36,7 @@ from .interface import Cell, Reading
 
 if TYPE_CHECKING:  # pragma: no cover
     from .cluster_journal import _Snapshot
+    from .cluster_kernels import Journal
 
 __all__ = ["ClusterState", "cluster_plan_for", "ImpossibleEvidence"]
 
@@ -45,7 +46,7 @@ K: Any = _ck
 def cluster_plan_for(model: KnowledgeModel, rows: int, cols: int) -> ClusterPlan:
     """The compiled plan of ``model`` over ``rows`` x ``cols``, compiled once per model and grid
     and kept with the model (plans are read-only)."""
-    cache = model.__dict__.setdefault("_cluster_plans", {})
+    cache: dict[tuple[int, int], ClusterPlan] = model.__dict__.setdefault("_cluster_plans", {})
     key = (int(rows), int(cols))
     if key not in cache:
         cache[key] = compile_cluster_plan(model, *key)
@@ -57,7 +58,7 @@ _PER_EDGE = ("enext", "ef", "eslot")
 _PER_CELL = ("logloc", "bel", "ent", "head")
 
 
-def _no_journal(kc: int, W: int, kp: int) -> tuple:
+def _no_journal(kc: int, W: int, kp: int) -> Journal:
     """The journal argument of cluster_kernels.local_update, switched off."""
     return (False, np.zeros(0, dtype=np.bool_), np.zeros(0, dtype=np.int64), np.zeros((0, kc)), np.zeros((0, kc)),
             np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.bool_), np.zeros(0, dtype=np.int64),
@@ -169,7 +170,7 @@ class ClusterState(GridViews):
     @property
     def target(self) -> str:
         """The first target (see :attr:`targets` for all of them)."""
-        return self.plan.targets[0]
+        return cast(str, self.plan.targets[0])
 
     def _var_marg(self, name: str) -> np.ndarray:
         p = self.plan
@@ -379,12 +380,12 @@ class ClusterState(GridViews):
             shown = [float(x) for x in np.ravel(arr)][:8] if arr.size else []
             raise InferenceError(f"a soft reading of '{variable}' must be {v.card} finite, non-negative "
                                  f"likelihoods, not all zero; got {shown}")
-        return arr / arr.max()
+        return cast("np.ndarray", arr / arr.max())
 
     @staticmethod
     def _log(x: np.ndarray) -> np.ndarray:
         with np.errstate(divide="ignore"):
-            return np.log(x)
+            return cast("np.ndarray", np.log(x))
 
     @staticmethod
     def _flat_vec(x: np.ndarray) -> bool:

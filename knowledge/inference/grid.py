@@ -19,9 +19,9 @@ class GridViews:
     plan: Any
     ent: Any
     model: Any
-    _instances: dict
-    _surveys: dict
-    _rated: dict
+    _instances: dict[tuple[str, Cell], Any]
+    _surveys: dict[tuple[str, Cell], Any]
+    _rated: dict[tuple[str, Cell], Any]
 
     @property
     def rows(self) -> int:

@@ -10,6 +10,7 @@ exact.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from pgmpy.models import DiscreteBayesianNetwork
@@ -95,7 +96,7 @@ def loopy_bp(net: DiscreteBayesianNetwork, evidence: dict[str, str] | None = Non
         for fi, scope in enumerate(scopes):
             out = []
             for a in range(len(scope)):
-                ops: list = [tables[fi], subs[fi]]
+                ops: list[Any] = [tables[fi], subs[fi]]
                 for b in range(len(scope)):
                     if b != a:
                         ops += [v2f[fi][b], [b]]

@@ -5,6 +5,8 @@ All functions take marginals with the states on the last axis.
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 __all__ = ["entropy_bits", "joint_entropy", "information_gain", "accuracy_score"]
@@ -19,7 +21,7 @@ def entropy_bits(p: np.ndarray) -> np.ndarray:
     p = np.asarray(p, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         terms = np.where(p > 0, -p * np.log2(np.where(p > 0, p, 1.0)), 0.0)
-    return terms.sum(axis=-1)
+    return cast("np.ndarray", terms.sum(axis=-1))
 
 
 def joint_entropy(marginals: np.ndarray) -> float:

@@ -89,7 +89,7 @@ class OnlinePlan:
     density_target: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
-    def arrays(self) -> tuple:
+    def arrays(self) -> tuple[np.ndarray, ...]:
         """The plan's arrays in the order the compiled kernels take them (``P`` there)."""
         return (self.prior, self.type_first, self.type_size, self.type_kernel, self.node_parent, self.node_card,
                 self.node_cpt, self.chan_node, self.chan_card, self.chan_cpt, self.win_idx, self.win_w)

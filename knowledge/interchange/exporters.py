@@ -83,7 +83,8 @@ def _check_exportable(net: "DiscreteBayesianNetwork", fmt: str, path: Path) -> N
 def _writer_classes() -> dict[str, type]:
     from pgmpy.readwrite import BIFWriter, NETWriter, UAIWriter, XMLBIFWriter
 
-    class _XMLBIFWriter(XMLBIFWriter):
+    # pgmpy ships no type information: its classes are Any, which --strict will not subclass
+    class _XMLBIFWriter(XMLBIFWriter):  # type: ignore[misc, unused-ignore]
         """pgmpy's XMLBIFWriter, keeping state names verbatim.
 
         pgmpy 1.1 turns every character other than letters, digits and '_' into '_'
@@ -93,7 +94,8 @@ def _writer_classes() -> dict[str, type]:
         def _make_valid_state_name(self, state_name: object) -> str:
             return str(state_name)
 
-    class _NETWriter(NETWriter):
+    # pgmpy ships no type information: its classes are Any, which --strict will not subclass
+    class _NETWriter(NETWriter):  # type: ignore[misc, unused-ignore]
         """pgmpy's NETWriter, writing probabilities with ``repr`` precision.
 
         pgmpy 1.1 rounds them to 8 decimals and prints 8 significant digits.
@@ -110,7 +112,8 @@ def _writer_classes() -> dict[str, type]:
 
             return nest(table, 0)
 
-    class _UAIWriter(UAIWriter):
+    # pgmpy ships no type information: its classes are Any, which --strict will not subclass
+    class _UAIWriter(UAIWriter):  # type: ignore[misc, unused-ignore]
         """pgmpy's UAIWriter, following the UAI specification for the tables.
 
         Each scope lists the parents in the CPD's order, then the child; the entries run

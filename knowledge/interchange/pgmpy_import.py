@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Iterable
+from typing import TYPE_CHECKING, Callable, Iterable, cast
 
 import networkx as nx
 import numpy as np
@@ -51,7 +51,7 @@ def _checked_table(name: str, table: np.ndarray, parents: list[str], pstates: li
         raise _fail(source, f"{label} sums to {float(sums.flat[flat]):.10g}, not 1")
     log.warning("%s: renormalised the table of '%s' (%s summed to %.10g)", source, name, label,
                 float(sums.flat[flat]))
-    return table / sums
+    return cast("np.ndarray", table / sums)
 
 
 def from_pgmpy(net: "DiscreteBayesianNetwork", name: str = "imported", source: str = "") -> KnowledgeModel:

@@ -166,7 +166,8 @@ def _bif_reader_class() -> type:
 
     grammars: dict[str, object] = {}
 
-    class _BIFReader(BIFReader):
+    # pgmpy ships no type information: its classes are Any, which --strict will not subclass
+    class _BIFReader(BIFReader):  # type: ignore[misc, unused-ignore]
         """pgmpy's BIFReader, building its grammar once.
 
         pgmpy 1.1 builds it (from pyparsing's Unicode character classes) for every file,
@@ -206,7 +207,8 @@ def _net_reader_class() -> type:
     node_re = re.compile(r"^[ \t]*(?:discrete[ \t]+)?node[ \t]+([A-Za-z0-9_\-]+)", re.MULTILINE)
     states_re = re.compile(r"\bstates\s*=\s*\(([^)]*)\)\s*;")
 
-    class _NETReader(NETReader):
+    # pgmpy ships no type information: its classes are Any, which --strict will not subclass
+    class _NETReader(NETReader):  # type: ignore[misc, unused-ignore]
         """pgmpy's NETReader, finding nodes and their states in one pass.
 
         pgmpy 1.1 re-scans the whole file for every node (quadratic: minutes for a few

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from typing import Iterable
+from typing import Iterable, cast
 
 
 from .._yaml import NONDECIMAL_HINT, Node
@@ -151,7 +151,7 @@ class CheckerBase:
             found = f"a {node.kind}" + (f" ({node.shown})" if node.kind in ("number", "string", "boolean") else "")
             self.err(node, f"{what} must be a mapping (key: value lines), found {found}", hint, key=what)
             return None
-        return node.value
+        return cast("dict[str, Node]", node.value)
 
     def keys(self, node: Node, allowed: Iterable[str], where: str, required: Iterable[str] = (),
              at: tuple[int, int] | None = None) -> None:

@@ -3,7 +3,7 @@ cycles, and what the engines can run."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -146,7 +146,7 @@ class StructureChecks(CheckerBase):
 
         def at(name: str, key: str) -> Node | tuple[int, int]:
             vm = headers[name]["node"].value if isinstance(headers[name]["node"].value, dict) else {}
-            return vm[key] if key in vm else headers[name]["name_pos"]
+            return cast("Node | tuple[int, int]", vm[key] if key in vm else headers[name]["name_pos"])
 
         def channel(n: str) -> bool:
             return var[n].role == "observable" and not model.children[n]
