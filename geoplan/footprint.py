@@ -11,6 +11,7 @@ cell; sub-cell (sx, sy) lies in cell (sx // subgrid, sy // subgrid).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -60,7 +61,7 @@ def footprint_subcells(pose: Pose, fp: Footprint, subgrid: int, rows: int, cols:
         return np.zeros((0, 2), dtype=np.int64)
     sy, sx = np.mgrid[lo[1]:hi[1], lo[0]:hi[0]]
     cand = np.stack([sx.ravel(), sy.ravel()], axis=1).astype(np.int64)
-    return cand[inside_footprint(pose, fp, subgrid, cand)]
+    return cast(np.ndarray, cand[inside_footprint(pose, fp, subgrid, cand)])
 
 
 def inside_footprint(pose: Pose, fp: Footprint, subgrid: int, subcells: np.ndarray) -> np.ndarray:
@@ -72,4 +73,4 @@ def inside_footprint(pose: Pose, fp: Footprint, subgrid: int, subcells: np.ndarr
     a = d @ u
     b = d @ v
     eps = 1e-9
-    return (a >= fp.offset - eps) & (a <= fp.offset + fp.along + eps) & (np.abs(b) <= fp.across / 2.0 + eps)
+    return cast(np.ndarray, (a >= fp.offset - eps) & (a <= fp.offset + fp.along + eps) & (np.abs(b) <= fp.across / 2.0 + eps))

@@ -85,7 +85,7 @@ def _check_settings(state: RoverState, path: str | Path, planner_name: str | Non
 
 def plan_step(mission: Mission, path: str | Path, pose: Pose, planner_name: str | None = None,
               budget: float | None = None, options: dict[str, Any] | None = None,
-              diagnostics: list | None = None) -> Action:
+              diagnostics: list[dict[str, Any]] | None = None) -> Action:
     """The next action from the saved state.  The state file is only read: the same state gives
     the same action (``observe_step`` advances the state).
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 from knowledge.errors import KnowledgeError
 
@@ -28,7 +28,7 @@ def resolve_source(source: str | Path) -> Path:
         from geoplan.domains import available, pack_path
 
         try:
-            return pack_path(source)
+            return cast(Path, pack_path(source))
         except KeyError:
             raise KnowledgeError(f"no such file, folder or built-in domain pack "
                                  f"(built-in packs: {', '.join(available())})", str(source)) from None

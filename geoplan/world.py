@@ -11,6 +11,7 @@ Readings are not part of the world: sensors draw them when they read.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -57,7 +58,7 @@ def _draw_rows(rng: np.random.Generator, probs: np.ndarray) -> np.ndarray:
     u = np.asarray(rng.random(probs.shape[0]))
     cum = np.cumsum(probs, axis=1)
     cum[:, -1] = np.inf
-    return (u[:, None] >= cum).sum(axis=1)
+    return cast(np.ndarray, (u[:, None] >= cum).sum(axis=1))
 
 
 def _prior_marginal(model: KnowledgeModel, name: str) -> np.ndarray:
@@ -68,7 +69,7 @@ def _prior_marginal(model: KnowledgeModel, name: str) -> np.ndarray:
     if len(v.parents) > 1:
         raise MissionError(f"the region generator needs a target with at most one parent, '{name}' has "
                          f"{len(v.parents)}")
-    return v.table @ _prior_marginal(model, v.parents[0])
+    return cast(np.ndarray, v.table @ _prior_marginal(model, v.parents[0]))
 
 
 def _child_probs(tiled: TiledNetwork, var: str, parent_values: dict[str, np.ndarray],

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import TYPE_CHECKING, Any, Callable, ContextManager, Protocol, Sequence
+from typing import TYPE_CHECKING, Any, Callable, ContextManager, Protocol, Sequence, cast
 
 from geoplan.errors import GeoplanError
 
@@ -70,8 +70,8 @@ def _pose(text: str) -> "Pose":
     return Pose(x, y, h)
 
 
-def _options(pairs: list[str]) -> dict:
-    out: dict = {}
+def _options(pairs: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
     for pair in pairs:
         if "=" not in pair:
             raise GeoplanError(f"planner option '{pair}' must be NAME=VALUE, e.g. samples=20")
@@ -83,7 +83,7 @@ def _options(pairs: list[str]) -> dict:
     return out
 
 
-def _planner_options(args: argparse.Namespace) -> dict:
+def _planner_options(args: argparse.Namespace) -> dict[str, Any]:
     """The ``--option`` pairs, checked against the planner's declared options before any work."""
     from geoplan.planners import PlannerError, planner_options
     from geoplan.planners.options import OptionError, check_options
@@ -119,12 +119,12 @@ def _did_you_mean(word: str, choices: Sequence[str]) -> str:
     return f"; did you mean '{close[0]}'?" if close else ""
 
 
-def _settings_line(settings: dict) -> str:
+def _settings_line(settings: dict[str, Any]) -> str:
     opts = ", ".join(f"{k}={v}" for k, v in settings.get("options", {}).items())
-    return settings["name"] + (f" ({opts})" if opts else "")
+    return cast(str, settings["name"]) + (f" ({opts})" if opts else "")
 
 
-def _explain(diag: dict) -> str:
+def _explain(diag: dict[str, Any]) -> str:
     """The root children of a decision: visits, mean reward, UCB."""
     lines = [f"  {'action':<18} {'visits':>7} {'mean reward':>12} {'UCB':>10}   ({diag['iterations']} iterations)"]
     for r in diag["root"]:

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 from geoplan.errors import GeoplanError
 
@@ -39,7 +40,7 @@ def _simulate(args: argparse.Namespace, out: Path, figures: list[str]) -> int:
         mission = mission.with_budget(args.budget)
     tty = sys.stderr.isatty() and not args.quiet
 
-    def progress(e: dict) -> None:
+    def progress(e: dict[str, Any]) -> None:
         line = (f"step {e['step']:3d}  {e['action']:<16} budget left {e['budget_left']:6.1f}  "
                 f"IG {e['information_gain']:8.3f} bits  accuracy {e['accuracy']:8.2f}")
         if tty:

@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from geoplan.errors import GeoplanError, KnowledgeError
 
@@ -25,7 +25,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         try:
             where = resolve_source(source)
             # a folder is a pack: its knowledge file, and its mission.yaml when it has one
-            checks: list[tuple[Path, Callable[[Path], list]]] = []
+            checks: list[tuple[Path, Callable[[Path], list[Any]]]] = []
             if where.is_dir():
                 checks.append((resolve_path(where), validate))
                 if (where / "mission.yaml").is_file():

@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from geoplan.errors import GeoplanError
 
@@ -105,7 +105,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     # the planner and options default to the state's; given, plan_step checks them against it
     options = _planner_options(args) if args.planner is not None else (_options(args.option) or None)
     mission = _mission(args.path)
-    diagnostics: list[dict] = []
+    diagnostics: list[dict[str, Any]] = []
     action = plan_step(mission, args.state, args.pose, args.planner, args.budget, options,
                        diagnostics if args.explain else None)
     for diag in diagnostics:

@@ -142,7 +142,7 @@ def _local(mission: Mission, tasks: list[Task], workers: int,
         pool = _new_pool(mission, workers)
         broken = False
         try:
-            futures: dict[Future, Task] = {pool.submit(run, t): t for t in pending}
+            futures: dict[Future[Any], Task] = {pool.submit(run, t): t for t in pending}
             for fut in as_completed(futures):
                 task = futures[fut]
                 try:

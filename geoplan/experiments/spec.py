@@ -17,7 +17,7 @@ from __future__ import annotations
 import difflib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, cast
 
 from knowledge.errors import KnowledgeError
 
@@ -171,7 +171,7 @@ def resolve_experiment_path(source: str | Path) -> Path:
     from geoplan.domains import available, pack_path
 
     try:
-        folder = pack_path(pack) / "experiments"
+        folder = cast(Path, pack_path(pack)) / "experiments"
     except KeyError:
         raise KnowledgeError(f"no such file, and no built-in domain pack '{pack}' (built-in packs: "
                              f"{', '.join(available())})", source) from None

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from typing import Iterable
+from typing import Iterable, cast
 
 from knowledge._yaml import Node
 from knowledge.errors import Diagnostics
@@ -49,7 +49,7 @@ class CheckerBase:
             if k not in node.value:
                 self.err(node.key_at or node, f"{what} lacks the required key '{k}'",
                          f"add '{k}: ...' to {what}", key=k)
-        return node.value
+        return cast("dict[str, Node]", node.value)
 
     def number(self, node: Node | None, what: str, lo: float | None = None, hi: float | None = None,
                integer: bool = False, default: float | None = None) -> float | None:

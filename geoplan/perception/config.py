@@ -189,7 +189,7 @@ def _readings_of(model: KnowledgeModel, variable: str) -> tuple[str, ...]:
     return tuple(v.name for v in model.variables.values() if v.sensor and v.parents and v.parents[0] == variable)
 
 
-def _cuts(root: Node, path: list[str], data: dict, model: KnowledgeModel, d: Diagnostics,
+def _cuts(root: Node, path: list[str], data: dict[str, Any], model: KnowledgeModel, d: Diagnostics,
           plate: str | None) -> FeatureCuts | None:
     node = _node_at(root, path)
     name, cuts = data["variable"], [float(c) for c in data["cuts"]]
@@ -216,8 +216,8 @@ def _cuts(root: Node, path: list[str], data: dict, model: KnowledgeModel, d: Dia
     return FeatureCuts(name, var.states, tuple(cuts), readings)
 
 
-def _by_state(root: Node, path: list[str], data: dict, states: tuple[str, ...] | None, d: Diagnostics,
-              kind: type = float) -> tuple:
+def _by_state(root: Node, path: list[str], data: dict[str, Any], states: tuple[str, ...] | None, d: Diagnostics,
+              kind: type = float) -> tuple[Any, ...]:
     node = _node_at(root, path)
     if states is None:
         return tuple((kind(a), kind(b)) for a, b in data.values())
@@ -242,7 +242,7 @@ def _by_state(root: Node, path: list[str], data: dict, states: tuple[str, ...] |
     return tuple(out)
 
 
-def _pair(root: Node, path: list[str], data: list, d: Diagnostics, kind: type = float) -> tuple:
+def _pair(root: Node, path: list[str], data: list[Any], d: Diagnostics, kind: type = float) -> tuple[Any, ...]:
     lo, hi = data
     if hi < lo:
         node = _node_at(root, path)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -31,7 +32,7 @@ def overlay(image: np.ndarray, result: SegmentationResult, rocks: list[RockFeatu
         y, x = int(round(r.centroid[0])), int(round(r.centroid[1]))
         out[max(0, y - 3):min(h, y + 4), min(max(0, x), w - 1)] = (0.0, 1.0, 0.0)
         out[min(max(0, y), h - 1), max(0, x - 3):min(w, x + 4)] = (0.0, 1.0, 0.0)
-    return np.clip(np.rint(out * 255), 0, 255).astype(np.uint8)
+    return cast(np.ndarray, np.clip(np.rint(out * 255), 0, 255).astype(np.uint8))
 
 
 def write_overlay(image: np.ndarray, result: SegmentationResult, rocks: list[RockFeatures], path: str | Path) -> None:

@@ -15,6 +15,7 @@ radii; the light also brightens the lit side of each rock a little.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 from scipy import ndimage
@@ -59,7 +60,7 @@ def _luminance(rgb: np.ndarray) -> float:
 
 def _smooth_noise(shape: tuple[int, int], sigma: float, rng: np.random.Generator) -> np.ndarray:
     n = ndimage.gaussian_filter(rng.standard_normal(shape), sigma, mode="wrap")
-    return n / (n.std() + 1e-12)
+    return cast(np.ndarray, n / (n.std() + 1e-12))
 
 
 def _outline(vertices: int, radius_px: float, rng: np.random.Generator) -> np.ndarray:
@@ -78,7 +79,7 @@ def _outline(vertices: int, radius_px: float, rng: np.random.Generator) -> np.nd
         pts = np.stack([r * np.sin(t), r * np.cos(t)], axis=1)
     x, y = pts[:, 1], pts[:, 0]
     area = 0.5 * abs(float(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))))
-    return pts * (radius_px * np.sqrt(np.pi / area))
+    return cast(np.ndarray, pts * (radius_px * np.sqrt(np.pi / area)))
 
 
 @dataclass(frozen=True)
@@ -116,7 +117,7 @@ def _ground(config: PerceptionConfig, rng: np.random.Generator, height: int, wid
     sc = config.scene
     tex = sc.ground_texture * (0.7 * _smooth_noise((height, width), 2.0, rng)
                                + 0.5 * rng.standard_normal((height, width)))
-    return np.asarray(sc.ground_rgb)[None, None, :] * (1.0 + tex)[:, :, None]
+    return cast(np.ndarray, np.asarray(sc.ground_rgb)[None, None, :] * (1.0 + tex)[:, :, None])
 
 
 def _finish(config: PerceptionConfig, img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -129,7 +130,7 @@ def _finish(config: PerceptionConfig, img: np.ndarray, rng: np.random.Generator)
     light = 1.0 + g * proj
     img = img * light[:, :, None]
     img = img + rng.uniform(*sc.noise) * rng.standard_normal(img.shape)
-    return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+    return cast(np.ndarray, np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8))
 
 
 def render_ground(config: PerceptionConfig, rng: np.random.Generator) -> np.ndarray:

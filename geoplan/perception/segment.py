@@ -27,6 +27,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from scipy import ndimage
@@ -107,7 +108,7 @@ def normalise_lighting(rgb: np.ndarray, step: int = 4, rounds: int = 3) -> np.nd
     yy, xx = np.mgrid[0:h, 0:w]
     surface = _quadratic_design(yy.astype(float), xx.astype(float), h, w) @ coef
     factor = np.clip(surface / max(float(np.mean(surface)), 1e-6), 0.2, 5.0)
-    return np.clip(rgb / factor[:, :, None], 0.0, 1.0)
+    return cast(np.ndarray, np.clip(rgb / factor[:, :, None], 0.0, 1.0))
 
 
 @dataclass
@@ -128,7 +129,7 @@ _L_RANGE, _AB_RANGE = (0.0, 100.0), (-20.0, 60.0)
 def _hist(labels: np.ndarray, n: int, values: np.ndarray, bins: int, lo: float, hi: float) -> np.ndarray:
     idx = np.clip(((values - lo) / (hi - lo) * bins).astype(np.int64), 0, bins - 1)
     h = np.bincount(labels.ravel() * bins + idx.ravel(), minlength=n * bins).reshape(n, bins).astype(float)
-    return h / np.maximum(h.sum(axis=1, keepdims=True), 1.0)
+    return cast(np.ndarray, h / np.maximum(h.sum(axis=1, keepdims=True), 1.0))
 
 
 def chromaticity(rgb: np.ndarray) -> np.ndarray:
@@ -153,7 +154,7 @@ def _stats(lab: np.ndarray, rgb: np.ndarray, edges: np.ndarray, labels: np.ndarr
 
 
 def _bhattacharyya(h: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.maximum(1.0 - np.sqrt(h * ref[None, :]).sum(axis=1), 0.0))
+    return cast(np.ndarray, np.sqrt(np.maximum(1.0 - np.sqrt(h * ref[None, :]).sum(axis=1), 0.0)))
 
 
 @dataclass
@@ -274,7 +275,7 @@ class RockSegmenter:
         out = mask.copy()
         out[band] = d_rock[band] < d_ground[band]
         out = ndimage.binary_closing(ndimage.binary_opening(out, ball, iterations=2), ball, iterations=2)
-        return ndimage.binary_fill_holes(out)
+        return cast(np.ndarray, ndimage.binary_fill_holes(out))
 
     def segment(self, image: object) -> SegmentationResult:
         """Segment one image into ground, rock and shadow and find the rock instances."""
@@ -286,7 +287,7 @@ class RockSegmenter:
 
         def z(name: str, values: np.ndarray) -> np.ndarray:
             m, s = g.spread[name]
-            return (values - m) / s
+            return cast(np.ndarray, (values - m) / s)
 
         dc = st.chroma - g.chroma[None, :]
         z_colour = np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", dc, g.chroma_cov_inv, dc), 0.0))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ..rover import Action, Motion, apply_motion, action_mask
@@ -88,11 +90,11 @@ class FixedPlanner:
                 self.k += i + 1
                 return
 
-    def get_state(self) -> dict:
+    def get_state(self) -> dict[str, Any]:
         """Where in the pattern the planner is (saved between on-board steps)."""
         return {"k": self.k}
 
-    def set_state(self, state: dict) -> None:
+    def set_state(self, state: dict[str, Any]) -> None:
         self.k = int(state.get("k", 0))
 
 

@@ -43,7 +43,7 @@ __all__ = ["GreedyPlusPlanner", "observation_key", "exact_local_gain", "GainEsti
 MAX_OUTCOMES = 512
 
 
-def observation_key(mission: Mission, state: MissionState, a: int) -> tuple:
+def observation_key(mission: Mission, state: MissionState, a: int) -> tuple[Any, ...]:
     """What action ``a`` observes from ``state``: equal keys read the same thing.
 
     A local sensor reads its cell (the heading does not matter); a footprint sees from a pose;
@@ -156,7 +156,7 @@ class GainEstimator:
                          and _rollout.supported(state.mission, state.belief))
         self._run: Callable[[int, np.random.Generator], float] | None = None
         self._spare = spare
-        self.cache: dict[tuple, float] = {}
+        self.cache: dict[tuple[Any, ...], float] = {}
         self.evaluations = 0
 
     def _compiled(self) -> Callable[[int, np.random.Generator], float]:
@@ -261,7 +261,7 @@ class GreedyPlusPlanner:
     def update(self, action: Action, observation: Observation) -> None:
         pass
 
-    def diagnostics(self) -> dict:
+    def diagnostics(self) -> dict[str, Any]:
         """Distinct observations estimated at the last decision, and every action's score."""
         return {"iterations": self.last_evaluations, "scores": self.last_scores}
 

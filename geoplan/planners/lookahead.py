@@ -36,6 +36,7 @@ entropies (no belief update), so a decision costs about what ``greedy_plus``'s d
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -125,7 +126,7 @@ class LookaheadPlanner:
                 values[a] = float(_coverage.view_value(p.x, p.y, p.heading, self._fps[a], searched, weight, sub))
         # the rate: least squares through the origin of this decision's sampled gains against
         # their coverage values (nothing carried between decisions: plan changes no state)
-        seen: set[tuple] = set()
+        seen: set[tuple[Any, ...]] = set()
         fg = ff = 0.0
         for a, f in values.items():
             key = observation_key(m, state, a)
@@ -172,7 +173,7 @@ class LookaheadPlanner:
     def update(self, action: Action, observation: Observation) -> None:
         pass
 
-    def diagnostics(self) -> dict:
+    def diagnostics(self) -> dict[str, Any]:
         """Distinct observations estimated at the last decision, the fitted rate and every score."""
         return {"iterations": self.last_evaluations, "rate": self.last_rate, "scores": self.last_scores}
 

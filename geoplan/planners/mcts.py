@@ -32,7 +32,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # pragma: no cover
     from concurrent.futures import ProcessPoolExecutor
@@ -179,7 +179,7 @@ class MCTSPlanner:
         self.rollout_mode = "compiled" if self.compiled else "python"
         self.root: Node | None = None
         self.last_iterations = 0
-        self.last_report: list[dict] = []
+        self.last_report: list[dict[str, Any]] = []
 
     def _new_root(self, state: MissionState) -> Node:
         if self.reuse_tree and self.root is not None:
@@ -334,13 +334,13 @@ class MCTSPlanner:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def diagnostics(self) -> dict:
+    def diagnostics(self) -> dict[str, Any]:
         """Iterations of the last decision and its root children (visits, mean reward, UCB)."""
         return {"iterations": self.last_iterations, "root": self.last_report, "rollout": self.rollout_mode}
 
 
 
-def _root_statistics(state: MissionState, seed: int, options: dict) -> dict[int, tuple[int, float]]:
+def _root_statistics(state: MissionState, seed: int, options: dict[str, Any]) -> dict[int, tuple[int, float]]:
     """One worker of the root-parallel search: a tree of its own; its root children's statistics."""
     planner = MCTSPlanner(state.mission, np.random.default_rng(seed), **options)
     root = Node(state.pose, state.budget, untried=_available(state.mission, state.pose, state.budget))

@@ -11,7 +11,7 @@ here imports matplotlib, so that all of it can be checked without drawing.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, Sequence, cast
 
 import numpy as np
 
@@ -77,7 +77,7 @@ def entropy_alpha(marginals: np.ndarray) -> np.ndarray:
         return np.ones(m.shape[:-1])
     with np.errstate(divide="ignore", invalid="ignore"):
         h = -np.where(m > 0, m * np.log2(m), 0.0).sum(axis=-1)
-    return np.clip(1.0 - h / np.log2(k), 0.0, 1.0)
+    return cast(np.ndarray, np.clip(1.0 - h / np.log2(k), 0.0, 1.0))
 
 
 def belief_rgba(marginals: np.ndarray, rows: int, cols: int, colours: np.ndarray,
@@ -125,7 +125,7 @@ def heading_vectors(headings: Sequence[int] | np.ndarray) -> np.ndarray:
     [[1.0, 0.0], [0.0, -1.0]]
     """
     v = np.array([STEPS[int(h)] for h in headings], dtype=float).reshape(-1, 2)
-    return v / np.linalg.norm(v, axis=1, keepdims=True).clip(min=1e-12)
+    return cast(np.ndarray, v / np.linalg.norm(v, axis=1, keepdims=True).clip(min=1e-12))
 
 
 def class_boundaries(grid: np.ndarray) -> np.ndarray:
@@ -341,7 +341,7 @@ def mask_outline(mask: np.ndarray) -> np.ndarray:
     m = np.asarray(mask, dtype=bool)
     padded = np.pad(m, 1).astype(np.int8)
     segs = class_boundaries(padded)
-    return segs - 1.0
+    return cast(np.ndarray, segs - 1.0)
 
 
 def explored_window(mask: np.ndarray, path: Sequence[Pose], margin: int = 2,

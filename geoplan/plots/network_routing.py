@@ -9,7 +9,7 @@ bend that crosses the fewest nodes, :func:`_leave` where the curve leaves a node
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, Sequence, cast
 
 from .network_layout import Box, Shape
 
@@ -52,7 +52,7 @@ def _arc_points(start: tuple[float, float], end: tuple[float, float], rad: float
     control = _control(start, end, rad)
     t = np.linspace(0.0, 1.0, n)[:, None]
     p0, p1, p2 = np.array(start), np.array(control), np.array(end)
-    return (1 - t) ** 2 * p0 + 2 * (1 - t) * t * p1 + t**2 * p2
+    return cast(np.ndarray, (1 - t) ** 2 * p0 + 2 * (1 - t) * t * p1 + t**2 * p2)
 
 
 def bend(start: tuple[float, float], end: tuple[float, float], obstacles: Sequence["Shape"],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -34,9 +35,9 @@ class Observation:
     #: readings of cell variables of the cells under a footprint: ((row, col), variable, state)
     cell_readings: list[tuple[tuple[int, int], str, int]] = field(default_factory=list)
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """A JSON-ready summary for the mission log."""
-        out: dict = {"sensor": self.sensor}
+        out: dict[str, Any] = {"sensor": self.sensor}
         if self.cell_values:
             out["readings"] = dict(self.cell_values)
         if self.searched or self.instances:
@@ -47,7 +48,7 @@ class Observation:
         return out
 
 
-def observation_to_json(obs: Observation) -> dict:
+def observation_to_json(obs: Observation) -> dict[str, Any]:
     """A JSON-ready form of an observation (read back by :func:`observation_from_json`)."""
     return {
         "sensor": obs.sensor, "cell": list(obs.cell),
@@ -60,7 +61,7 @@ def observation_to_json(obs: Observation) -> dict:
     }
 
 
-def observation_from_json(data: dict) -> Observation:
+def observation_from_json(data: dict[str, Any]) -> Observation:
     """The observation of :func:`observation_to_json`."""
     try:
         return Observation(

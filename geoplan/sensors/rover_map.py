@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Iterator
+from typing import TYPE_CHECKING, Any, Iterator
 
 import numpy as np
 
@@ -33,7 +33,7 @@ class RoverMap:
 
     def __post_init__(self) -> None:
         self.searched = np.zeros((self.rows * self.subgrid, self.cols * self.subgrid), dtype=bool)
-        self._undo: list | None = None
+        self._undo: list[Any] | None = None
 
     def copy(self) -> "RoverMap":
         new = RoverMap.__new__(RoverMap)
