@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 from contextlib import contextmanager
-from typing import Any, Iterator, TextIO
+from typing import Any, Callable, Iterator, TextIO, cast
 
 __all__ = ["compile_notice", "NOTICE"]
 
@@ -62,9 +62,9 @@ def compile_notice(stream: TextIO | None = None, quiet: bool = False) -> Iterato
     from numba.core import event
 
     listener = _listener_class()(sys.stderr if stream is None else stream, quiet)
-    event.register("numba:compile", listener)
+    cast("Callable[[str, Any], None]", event.register)("numba:compile", listener)
     try:
         yield
     finally:
-        event.unregister("numba:compile", listener)
+        cast("Callable[[str, Any], None]", event.unregister)("numba:compile", listener)
         listener.close()

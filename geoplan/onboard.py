@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,6 +34,9 @@ from .sensors import Observation, RoverMap, assimilate, mission_engine
 from .simulate import decision_rng, log_entry, reseed_for_decision
 from .state import (RoverState, StateError, check_planner, fingerprint, load_state, planner_settings,
                     save_state)
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .simulate import MissionResult
 
 __all__ = ["init_state", "plan_step", "observe_step", "find_action", "check_reading", "MEMORY_ONLY_OPTIONS"]
 
@@ -269,7 +272,7 @@ def observe_step(mission: Mission, path: str | Path, pose_before: Pose, action: 
     return entry
 
 
-def state_result(mission: Mission, state: RoverState, pose: Pose | None = None):
+def state_result(mission: Mission, state: RoverState, pose: Pose | None = None) -> "MissionResult":
     """A :class:`~geoplan.simulate.MissionResult` view of a saved state, for the simulator's
     figures: the belief, the map, the path (from the logged poses; ``pose``, the rover's pose,
     is the whole path of a state with no step yet) and each step's sensor and local readings

@@ -5,12 +5,16 @@ from __future__ import annotations
 import difflib
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from knowledge import KnowledgeModel, TiledNetwork, parse_node_name
 
 from .errors import QueryError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from pgmpy.models import DiscreteBayesianNetwork
 
 __all__ = ["build_network_for_query", "run_query", "QueryError"]
 
@@ -186,7 +190,7 @@ def _compact_query(model: KnowledgeModel, tiled: TiledNetwork | None, evidence: 
     return {t: marginal_by_name(belief, t) for t in targets}
 
 
-def _pgmpy_query(net, evidence: dict[str, str], targets: list[str], engine: str) -> dict[str, dict[str, float]]:
+def _pgmpy_query(net: "DiscreteBayesianNetwork", evidence: dict[str, str], targets: list[str], engine: str) -> dict[str, dict[str, float]]:
     from pgmpy.inference import VariableElimination
 
     nodes = list(net.nodes())

@@ -15,7 +15,7 @@ import time
 import traceback
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, cast
 
 from knowledge.errors import GeoplanError
 
@@ -174,10 +174,10 @@ def _dask(mission: Mission, tasks: list[Task], scheduler: Any) -> Iterator[Outco
         from distributed import Client, as_completed as dask_completed
     except ImportError:
         raise GeoplanError("--scheduler needs Dask's distributed package: pip install 'geoplan[dask]'") from None
-    client = scheduler if isinstance(scheduler, Client) else None
+    client: Any = scheduler if isinstance(scheduler, Client) else None
     if client is None:
         try:
-            client = Client(scheduler, timeout="20s")
+            client = cast("Callable[..., Any]", Client)(scheduler, timeout="20s")
         except (OSError, TimeoutError) as exc:
             raise GeoplanError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); start one with "
                                "'dask scheduler' and workers with 'dask worker ADDRESS --nthreads 1'") from None
@@ -186,7 +186,7 @@ def _dask(mission: Mission, tasks: list[Task], scheduler: Any) -> Iterator[Outco
         futures = {client.submit(run_task, shared, t, pure=False,
                                  key=f"geoplan-{t.policy.name}-{t.budget:g}-{t.trial}-{os.getpid()}-{time.time_ns()}"): t
                    for t in tasks}
-        for fut in dask_completed(futures):
+        for fut in cast("Callable[..., Iterator[Any]]", dask_completed)(futures):
             task = futures[fut]
             try:
                 row = fut.result()

@@ -15,6 +15,7 @@ cut points (:meth:`FeatureCuts.category`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Callable, cast
 
 import numpy as np
 
@@ -54,7 +55,7 @@ def _circularity(region: np.ndarray, sigma: float) -> float:
         m = ndimage.gaussian_filter(m, sigma)
     shape = m > 0.5
     area = float(shape.sum())
-    perim = float(perimeter_crofton(shape))
+    perim = float(cast("Callable[[np.ndarray], float]", perimeter_crofton)(shape))
     return float(min(1.0, 4.0 * np.pi * area / perim ** 2)) if perim > 0 else 1.0
 
 
@@ -71,7 +72,7 @@ def measure_rocks(result: SegmentationResult, config: PerceptionConfig, ground_l
     inner = np.where(ndimage.binary_erosion(result.rocks > 0, iterations=2), result.rocks, 0)
     inner_mean = np.bincount(inner.ravel(), result.luminance.ravel(), result.n_rocks + 1) / np.maximum(
         np.bincount(inner.ravel(), minlength=result.n_rocks + 1), 1)
-    for rp in regionprops(result.rocks, intensity_image=result.luminance):
+    for rp in cast("Callable[..., list[Any]]", regionprops)(result.rocks, intensity_image=result.luminance):
         area = float(rp.area)
         circ = _circularity(rp.image, config.segmentation.outline_smoothing)
         size = area / (pps * pps)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import cast
+from typing import Callable, cast
 
 import numpy as np
 
@@ -21,12 +21,12 @@ def overlay(image: np.ndarray, result: SegmentationResult, rocks: list[RockFeatu
     from skimage.segmentation import find_boundaries, mark_boundaries
 
     rgb = check_image(image)
-    out = mark_boundaries(rgb, result.superpixels, color=(1.0, 1.0, 0.0))
+    out = cast("Callable[..., np.ndarray]", mark_boundaries)(rgb, result.superpixels, color=(1.0, 1.0, 0.0))
     tint = {ROCK: np.array([1.0, 0.1, 0.1]), SHADOW: np.array([0.1, 0.3, 1.0])}
     for cls, colour in tint.items():
         m = result.pixel_class == cls
         out[m] = 0.55 * out[m] + 0.45 * colour
-    out[find_boundaries(result.rocks, mode="inner")] = 1.0
+    out[cast("Callable[..., np.ndarray]", find_boundaries)(result.rocks, mode="inner")] = 1.0
     h, w = result.rocks.shape
     for r in rocks:
         y, x = int(round(r.centroid[0])), int(round(r.centroid[1]))

@@ -15,7 +15,7 @@ radii; the light also brightens the lit side of each rock a little.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import cast
+from typing import Callable, cast
 
 import numpy as np
 from scipy import ndimage
@@ -164,13 +164,13 @@ def render_scene(config: PerceptionConfig, rng: np.random.Generator,
         length = rng.uniform(*sc.shadow_length) * radius
         shapes.append((k, pts, factor, radius, srng))
         for t in np.linspace(0.0, 1.0, max(2, int(length / 1.5) + 1)):
-            rr, cc = draw_polygon(pts[:, 0] + t * length * sdir[0], pts[:, 1] + t * length * sdir[1], (h, w))
+            rr, cc = cast("Callable[..., tuple[np.ndarray, np.ndarray]]", draw_polygon)(pts[:, 0] + t * length * sdir[0], pts[:, 1] + t * length * sdir[1], (h, w))
             shadow[rr, cc] = True
         truths.append(RockTruth(p.centre, p.size, p.circularity, p.colour, k, p.key))
     dark = rng.uniform(*sc.shadow_darkening)
     img[shadow] *= dark
     for k, pts, factor, radius, srng in shapes:
-        rr, cc = draw_polygon(pts[:, 0], pts[:, 1], (h, w))
+        rr, cc = cast("Callable[..., tuple[np.ndarray, np.ndarray]]", draw_polygon)(pts[:, 0], pts[:, 1], (h, w))
         labels[rr, cc] = k
         base = rock_rgb * (factor * ground_lum / _luminance(rock_rgb))
         # the lit side is brighter: shading along the direction towards the light

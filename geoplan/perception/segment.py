@@ -27,7 +27,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import cast
+from typing import Callable, cast
 
 import numpy as np
 from scipy import ndimage
@@ -196,7 +196,7 @@ def _lab_edges(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     from skimage.feature import canny
 
     lab = rgb2lab(rgb)
-    return lab, canny(lab[:, :, 0], sigma=1.5)
+    return lab, cast("Callable[..., np.ndarray]", canny)(lab[:, :, 0], sigma=1.5)
 
 
 def _slic(rgb: np.ndarray, size: float, compactness: float) -> np.ndarray:

@@ -44,7 +44,7 @@ from knowledge.inference.metrics import entropy_bits
 from knowledge.language import CELL
 
 from ..mission import Mission
-from ..rover import Action, apply_motion
+from ..rover import Action, Pose, apply_motion
 from ..sensors import Observation
 from ..errors import PlannerError
 from .base import MissionState
@@ -185,13 +185,13 @@ def _reads_cells(mission: Mission, sensor: str) -> bool:
     return any(model.variables[r].plate == CELL for r in model.sensors[sensor].readings)
 
 
-def _mark_view(searched: np.ndarray, pose, fp: np.ndarray, sub: int) -> np.ndarray:
+def _mark_view(searched: np.ndarray, pose: Pose, fp: np.ndarray, sub: int) -> np.ndarray:
     """Mark the unsearched sub-cells of the view from ``pose`` searched; their flat indices."""
     from ..footprint import Footprint, footprint_subcells
 
     rows, cols = searched.shape[0] // sub, searched.shape[1] // sub
     cells = footprint_subcells(pose, Footprint(float(fp[0]), float(fp[1]), float(fp[2])), sub, rows, cols)
     flat = cells[:, 1] * searched.shape[1] + cells[:, 0]
-    fresh = flat[~searched.reshape(-1)[flat]]
+    fresh: np.ndarray = flat[~searched.reshape(-1)[flat]]
     searched.reshape(-1)[fresh] = True
     return fresh

@@ -32,7 +32,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 if TYPE_CHECKING:  # pragma: no cover
     from concurrent.futures import ProcessPoolExecutor
@@ -287,7 +287,7 @@ class MCTSPlanner:
                 merged[a] = (pv + v, pt + t)
         return merged
 
-    def _compiled_rollout(self, state: MissionState, rng: np.random.Generator):
+    def _compiled_rollout(self, state: MissionState, rng: np.random.Generator) -> Callable[[list[int]], float]:
         """A function ``seq -> reward`` running :func:`geoplan.planners._rollout.rollout`."""
         from . import _rollout, _rollout_cluster
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from knowledge.language import CELL
+from knowledge.language import CELL, Variable
 
 from ..rover import Pose
 from ..world import World
@@ -16,7 +16,7 @@ from .view import coverage, read_cells
 __all__ = ["observe_world"]
 
 
-def _reading_probs(world: World, v, cell: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+def _reading_probs(world: World, v: Variable, cell: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
     """P(reading | the true states of its parents in ``cell``); a kernel parent is taken from a
     window cell drawn with the kernel weights (docs/model.md section 2)."""
     idx = []
