@@ -25,7 +25,8 @@ _STEPS = np.array(STEPS, dtype=np.int64)
 
 
 @njit(cache=True)
-def _view(x, y, h, fp, searched, weight, sub, rows, cols, mark, flips, n_f):
+def _view(x: int, y: int, h: int, fp: np.ndarray, searched: np.ndarray, weight: np.ndarray, sub: int, rows: int,
+          cols: int, mark: bool, flips: np.ndarray, n_f: int) -> tuple[float, int]:
     """Value of the footprint ``fp = (along, across, offset)`` from pose (x, y, h): the summed
     weight of its unsearched sub-cells.  With ``mark`` they are marked searched and appended
     to ``flips`` (flat indices) from ``n_f``; returns (value, new n_f)."""
@@ -75,7 +76,7 @@ def _view(x, y, h, fp, searched, weight, sub, rows, cols, mark, flips, n_f):
 
 
 @njit(cache=True)
-def view_value(x, y, h, fp, searched, weight, sub):
+def view_value(x: int, y: int, h: int, fp: np.ndarray, searched: np.ndarray, weight: np.ndarray, sub: int) -> float:
     """The value of one view (nothing marked)."""
     rows = searched.shape[0] // sub
     cols = searched.shape[1] // sub
@@ -85,7 +86,7 @@ def view_value(x, y, h, fp, searched, weight, sub):
 
 
 @njit(cache=True)
-def _rate(gain, cost):
+def _rate(gain: float, cost: float) -> float:
     """gain / cost, as :func:`geoplan.planners.greedy_plus.gain_rate`."""
     if cost > 0.0:
         return gain / cost
@@ -93,8 +94,10 @@ def _rate(gain, cost):
 
 
 @njit(cache=True)
-def best_continuation(x, y, h, depth, discount, searched, weight, sub, obstacles, turn, adv, fps, use, acost, left,
-                      g0, c0, rate, pad):
+def best_continuation(x: int, y: int, h: int, depth: int, discount: float, searched: np.ndarray, weight: np.ndarray,
+                      sub: int, obstacles: np.ndarray, turn: np.ndarray, adv: np.ndarray, fps: np.ndarray,
+                      use: np.ndarray, acost: np.ndarray, left: float, g0: float, c0: float, rate: float,
+                      pad: float) -> tuple[float, float]:
     """The continuation of up to ``depth`` footprint actions from pose (x, y, h) with the best
     information rate ``(g0 + rate * V) / (c0 + C)``: ``V`` is the path's discounted sum of view
     values, ``C`` its cost (``acost`` per action), padded by ``pad`` per step short of

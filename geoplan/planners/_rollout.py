@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,7 +41,7 @@ from ..rover import STEPS
 from ..sensors import RoverMap
 
 if TYPE_CHECKING:  # pragma: no cover
-    from knowledge.inference.interface import CompiledTreeBelief
+    from knowledge.inference.interface import CompiledTreeBelief, PlannerBelief
 
 __all__ = ["RolloutArrays", "prepare", "rollout"]
 
@@ -57,18 +57,18 @@ CHANNEL, BARE = 0, 1
 class RolloutArrays:
     """Everything a compiled rollout needs besides the belief's tuples."""
 
-    geometry: tuple      # (rows, cols, subgrid, obstacles)
-    actions: tuple       # (turn, advance, sensor) per action
-    sensors: tuple       # (kind, cost, footprint (n, 3), unit type, channels (n, m), n_channels, local kind)
-    density: tuple       # (per-state density (K,), constant?)
-    inst: tuple          # (head (cells,), next, pos (n, 2), copy) : recognised instances by cell
+    geometry: tuple[Any, ...]      # (rows, cols, subgrid, obstacles)
+    actions: tuple[Any, ...]       # (turn, advance, sensor) per action
+    sensors: tuple[Any, ...]       # (kind, cost, footprint (n, 3), unit type, channels (n, m), n_channels, local kind)
+    density: tuple[Any, ...]       # (per-state density (K,), constant?)
+    inst: tuple[Any, ...]          # (head (cells,), next, pos (n, 2), copy) : recognised instances by cell
     n_inst: int
     cell_unit: np.ndarray  # (types, cells) copy of each cell unit, -1 if none
     #: buffers a rollout reuses (allocated once per decision, not once per rollout)
-    scratch: tuple = ()
+    scratch: tuple[Any, ...] = ()
 
 
-def unsupported_reason(mission: Mission, belief) -> str | None:
+def unsupported_reason(mission: Mission, belief: PlannerBelief) -> str | None:
     """Why no compiled rollout plays ``mission`` on ``belief`` like the Python rollout (None
     when one does: :func:`rollout` on the tree engine, :func:`geoplan.planners._rollout_cluster.rollout`
     on the general engine).  The tree rollout charges the sensors' costs only, so motions
@@ -94,7 +94,7 @@ def unsupported_reason(mission: Mission, belief) -> str | None:
     return None
 
 
-def supported(mission: Mission, belief) -> bool:
+def supported(mission: Mission, belief: PlannerBelief) -> bool:
     """Whether a compiled rollout plays this mission exactly like the Python rollout (see
     :func:`unsupported_reason`)."""
     return unsupported_reason(mission, belief) is None
@@ -190,8 +190,11 @@ def prepare(mission: Mission, belief: CompiledTreeBelief, rmap: RoverMap, spare:
                          (head, nxt, pos, cop), len(known), cell_unit, scratch)
 
 
-def rollout(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, actions, sensors, density, inst,
-            n_inst, cell_unit, scratch, horizon=-1) -> tuple[float, int, int]:
+def rollout(seq: np.ndarray | list[int], x: int, y: int, h: int, budget: float, rng: np.random.Generator,
+            S: tuple[Any, ...], P: tuple[Any, ...], W: tuple[Any, ...], n_copies: int, searched: np.ndarray,
+            geometry: tuple[Any, ...], actions: tuple[Any, ...], sensors: tuple[Any, ...], density: tuple[Any, ...],
+            inst: tuple[Any, ...], n_inst: int, cell_unit: np.ndarray, scratch: tuple[Any, ...],
+            horizon: int = -1) -> tuple[float, int, int]:
     """Play ``seq`` then random actions until no affordable action remains (or ``horizon``
     random actions, when it is not negative); undo everything.
 
@@ -206,8 +209,10 @@ def rollout(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, ac
 
 
 @njit(cache=True)
-def _play(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, actions, sensors, density, inst,
-          n_inst, cell_unit, scratch, horizon):
+def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random.Generator, S: tuple[Any, ...],
+          P: tuple[Any, ...], W: tuple[Any, ...], n_copies: int, searched: np.ndarray, geometry: tuple[Any, ...],
+          actions: tuple[Any, ...], sensors: tuple[Any, ...], density: tuple[Any, ...], inst: tuple[Any, ...],
+          n_inst: int, cell_unit: np.ndarray, scratch: tuple[Any, ...], horizon: int) -> tuple[float, int, int]:
     """The compiled :func:`rollout` (all arguments given, with fixed types)."""
     copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
     prior = P[0]
@@ -548,7 +553,9 @@ def _play(seq, x, y, h, budget, rng, S, P, W, n_copies, searched, geometry, acti
 
 
 @njit(cache=True, inline="always")
-def _save(c, copy_type, copy_cell, type_kernel, win_idx, dirty, ev, zc, marg, ev0, zc0, marg0):
+def _save(c: int, copy_type: np.ndarray, copy_cell: np.ndarray, type_kernel: np.ndarray, win_idx: np.ndarray,
+          dirty: np.ndarray, ev: np.ndarray, zc: np.ndarray, marg: np.ndarray, ev0: np.ndarray, zc0: np.ndarray,
+          marg0: np.ndarray) -> None:
     """Before copy c's update: save the rows of the cells in its window not saved yet."""
     kern = type_kernel[copy_type[c]]
     cell = copy_cell[c]
@@ -565,7 +572,7 @@ def _save(c, copy_type, copy_cell, type_kernel, win_idx, dirty, ev, zc, marg, ev
 
 
 @njit(cache=True, inline="always")
-def _copy_row(src, dst, i, j):
+def _copy_row(src: np.ndarray, dst: np.ndarray, i: int, j: int) -> None:
     """``dst[j] = src[i]`` for C-contiguous arrays, written out (an array assignment compiles
     numba's shape-error formatting, seconds of compile time)."""
     a = src[i].reshape(-1)

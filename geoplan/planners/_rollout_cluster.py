@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -55,21 +56,21 @@ _LOG2E = 1.4426950408889634
 class ClusterRolloutArrays:
     """Everything :func:`rollout` needs besides the belief's own arrays."""
 
-    geometry: tuple   # (rows, cols, subgrid, obstacles, the map's searched sub-cells)
-    actions: tuple    # (turn, advance, sensor, cost) per action
-    sensors: tuple    # (kind, footprint (n, 3), coverage rule, threshold, cell reads (n, m), n cell reads,
+    geometry: tuple[Any, ...]   # (rows, cols, subgrid, obstacles, the map's searched sub-cells)
+    actions: tuple[Any, ...]    # (turn, advance, sensor, cost) per action
+    sensors: tuple[Any, ...]    # (kind, footprint (n, 3), coverage rule, threshold, cell reads (n, m), n cell reads,
     #                    instance reads (n, m), n instance reads)
-    readings: tuple   # cell readings: (kind, kid, parent, kp, kv, T (n, Kc, KP, Kv))
-    plate: tuple      # (psi, kid, parent, kp, has density, density given, density, channel kv, channels,
+    readings: tuple[Any, ...]   # cell readings: (kind, kid, parent, kp, kv, T (n, Kc, KP, Kv))
+    plate: tuple[Any, ...]      # (psi, kid, parent, kp, has density, density given, density, channel kv, channels,
     #                    log channels (n, Kv, Ki), flat channel columns (n, Kv))
-    inst: tuple       # (head (cells,), next, pos (n, 2), lam row (n,)) recognised instances by cell
+    inst: tuple[Any, ...]       # (head (cells,), next, pos (n, 2), lam row (n,)) recognised instances by cell
     n_inst: int
-    state: tuple      # the belief's arrays (see :func:`belief_arrays`)
-    counts: tuple     # (n_f, n_e, n_lam, cell kernel variables, tol)
-    scratch: tuple
+    state: tuple[Any, ...]      # the belief's arrays (see :func:`belief_arrays`)
+    counts: tuple[Any, ...]     # (n_f, n_e, n_lam, cell kernel variables, tol)
+    scratch: tuple[Any, ...]
 
 
-def unsupported_reason(mission: Mission, belief) -> str | None:
+def unsupported_reason(mission: Mission, belief: Any) -> str | None:
     """Why :func:`rollout` cannot play ``mission`` on ``belief`` (None when it can)."""
     if getattr(belief, "engine", "") != "cluster":
         return "the belief is not on the general engine"
@@ -95,18 +96,18 @@ def unsupported_reason(mission: Mission, belief) -> str | None:
     return None
 
 
-def supported(mission: Mission, belief) -> bool:
+def supported(mission: Mission, belief: Any) -> bool:
     """Whether :func:`rollout` plays ``mission`` exactly like the Python rollout."""
     return unsupported_reason(mission, belief) is None
 
 
-def belief_arrays(belief) -> tuple:
+def belief_arrays(belief: Any) -> tuple[np.ndarray, ...]:
     """The belief's arrays the rollout reads and writes (and restores)."""
     return (belief.logloc, belief.bel, belief.ent, belief.fh, belief.fk, belief.fp, belief.fkp, belief.G,
             belief.mh, belief.mw, belief.inq, belief.queue, belief.head, belief.enext, belief.ef, belief.eslot)
 
 
-def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> ClusterRolloutArrays:
+def prepare(mission: Mission, belief: Any, rmap: RoverMap, spare: int = 20000) -> ClusterRolloutArrays:
     """Arrays of ``mission``, ``belief`` and ``rmap`` for :func:`rollout`; reserves room for
     ``spare`` new factors and instances (a rollout that would need more stops early)."""
     why = unsupported_reason(mission, belief)
@@ -254,7 +255,8 @@ def prepare(mission: Mission, belief, rmap: RoverMap, spare: int = 20000) -> Clu
         (n_f, n_e, n_lam, len(p.ckern_vars), belief.trial_tol), scratch)
 
 
-def rollout(seq, x, y, h, budget, rng, arr: ClusterRolloutArrays, horizon: int = -1) -> tuple[float, int, int]:
+def rollout(seq: np.ndarray | list[int], x: int, y: int, h: int, budget: float, rng: np.random.Generator,
+            arr: ClusterRolloutArrays, horizon: int = -1) -> tuple[float, int, int]:
     """Play ``seq`` then random actions until no affordable action remains (or ``horizon``
     random actions, when it is not negative); undo everything.
 
@@ -269,7 +271,7 @@ def rollout(seq, x, y, h, budget, rng, arr: ClusterRolloutArrays, horizon: int =
 
 
 @njit(cache=True)
-def _draw(p, n, rng) -> int:
+def _draw(p: np.ndarray, n: int, rng: np.random.Generator) -> int:
     tot = 0.0
     for i in range(n):
         tot += p[i]
@@ -286,8 +288,10 @@ def _draw(p, n, rng) -> int:
 
 
 @njit(cache=True)
-def _add_factor(host, kid, par, kp, Gsrc, n_f, n_e, fh, fk, fp, fkp, G, mh, mw, inq, head, enext, ef, eslot,
-                win_idx) -> int:
+def _add_factor(host: int, kid: int, par: int, kp: int, Gsrc: np.ndarray, n_f: int, n_e: int, fh: np.ndarray,
+                fk: np.ndarray, fp: np.ndarray, fkp: np.ndarray, G: np.ndarray, mh: np.ndarray, mw: np.ndarray,
+                inq: np.ndarray, head: np.ndarray, enext: np.ndarray, ef: np.ndarray, eslot: np.ndarray,
+                win_idx: np.ndarray) -> int:
     """A new factor (host, window kid, parent par) with table Gsrc (Kc, kp); returns n_e after."""
     kc = G.shape[1]
     fh[n_f] = host
@@ -319,8 +323,10 @@ def _add_factor(host, kid, par, kp, Gsrc, n_f, n_e, fh, fk, fp, fkp, G, mh, mw, 
 
 
 @njit(cache=True)
-def _rebuild_cell(cell, logloc, bel, ent, head, enext, ef, eslot, mh, mw, fp, cdec, tidx, ccard, tmp1, out, journal,
-                  jcount) -> int:
+def _rebuild_cell(cell: int, logloc: np.ndarray, bel: np.ndarray, ent: np.ndarray, head: np.ndarray, enext: np.ndarray,
+                  ef: np.ndarray, eslot: np.ndarray, mh: np.ndarray, mw: np.ndarray, fp: np.ndarray, cdec: np.ndarray,
+                  tidx: np.ndarray, ccard: np.ndarray, tmp1: np.ndarray, out: np.ndarray, journal: tuple[Any, ...],
+                  jcount: np.ndarray) -> int:
     """Cell ``cell``'s local factor changed: journal it, shift it to a maximum of 0 and rebuild
     its belief (before the local update spreads it)."""
     CK.journal_cell(cell, logloc, bel, ent, head, journal, jcount)
@@ -335,8 +341,11 @@ def _rebuild_cell(cell, logloc, bel, ent, head, enext, ef, eslot, mh, mw, fp, cd
 
 
 @njit(cache=True)
-def _instance_posterior(f, lrow, logloc, bel, fh, fp, mh, mw, head, enext, ef, eslot, lam, win_idx, win_w, cdec, psi,
-                        kid, par, kp, post, cav, q) -> None:
+def _instance_posterior(f: int, lrow: int, logloc: np.ndarray, bel: np.ndarray, fh: np.ndarray, fp: np.ndarray,
+                        mh: np.ndarray, mw: np.ndarray, head: np.ndarray, enext: np.ndarray, ef: np.ndarray,
+                        eslot: np.ndarray, lam: np.ndarray, win_idx: np.ndarray, win_w: np.ndarray, cdec: np.ndarray,
+                        psi: np.ndarray, kid: int, par: int, kp: int, post: np.ndarray, cav: np.ndarray,
+                        q: np.ndarray) -> None:
     """P(instance joint | evidence) of the instance of factor f (ClusterBelief._instance_posterior)."""
     kc = bel.shape[1]
     ki = psi.shape[2]
@@ -398,7 +407,7 @@ def _instance_posterior(f, lrow, logloc, bel, fh, fp, mh, mw, head, enext, ef, e
 
 
 @njit(cache=True)
-def _sort_by(keys, idx, n) -> None:
+def _sort_by(keys: np.ndarray, idx: np.ndarray, n: int) -> None:
     """Insertion sort of idx[:n] by keys[idx] (small n)."""
     for i in range(1, n):
         v = idx[i]
@@ -410,8 +419,10 @@ def _sort_by(keys, idx, n) -> None:
 
 
 @njit(cache=True)
-def _play(seq, x, y, h, budget, rng, geometry, actions, sensors, readings, pl, inst, n_inst, st, n_f, n_e,
-          n_lam, n_ck, tol, scratch, horizon):
+def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random.Generator, geometry: tuple[Any, ...],
+          actions: tuple[Any, ...], sensors: tuple[Any, ...], readings: tuple[Any, ...], pl: tuple[Any, ...],
+          inst: tuple[Any, ...], n_inst: int, st: tuple[Any, ...], n_f: int, n_e: int, n_lam: int, n_ck: int,
+          tol: float, scratch: tuple[Any, ...], horizon: int) -> tuple[float, int, int]:
     """The compiled :func:`rollout` (all arguments given, with fixed types)."""
     logloc, bel, ent, fh, fk, fp, fkp, G, mh, mw, inq, _, head, enext, ef, eslot, lam, inst_f = st
     rows, cols, sub, obstacles, searched = geometry
