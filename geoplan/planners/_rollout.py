@@ -43,6 +43,10 @@ from ..sensors import RoverMap
 if TYPE_CHECKING:  # pragma: no cover
     from knowledge.inference.interface import CompiledTreeBelief, PlannerBelief
 
+    #: what the rollout wrappers accept for their scalars (they convert them with int() / float())
+    _Int = int | np.integer[Any]
+    _Float = float | np.floating[Any]
+
 __all__ = ["RolloutArrays", "prepare", "rollout"]
 
 _STEPS = np.array(STEPS, dtype=np.int64)
@@ -190,11 +194,11 @@ def prepare(mission: Mission, belief: CompiledTreeBelief, rmap: RoverMap, spare:
                          (head, nxt, pos, cop), len(known), cell_unit, scratch)
 
 
-def rollout(seq: np.ndarray | list[int], x: int, y: int, h: int, budget: float, rng: np.random.Generator,
-            S: tuple[Any, ...], P: tuple[Any, ...], W: tuple[Any, ...], n_copies: int, searched: np.ndarray,
+def rollout(seq: np.ndarray | list[int], x: _Int, y: _Int, h: _Int, budget: _Float, rng: np.random.Generator,
+            S: tuple[Any, ...], P: tuple[Any, ...], W: tuple[Any, ...], n_copies: _Int, searched: np.ndarray,
             geometry: tuple[Any, ...], actions: tuple[Any, ...], sensors: tuple[Any, ...], density: tuple[Any, ...],
-            inst: tuple[Any, ...], n_inst: int, cell_unit: np.ndarray, scratch: tuple[Any, ...],
-            horizon: int = -1) -> tuple[float, int, int]:
+            inst: tuple[Any, ...], n_inst: _Int, cell_unit: np.ndarray, scratch: tuple[Any, ...],
+            horizon: _Int = -1) -> tuple[float, int, int]:
     """Play ``seq`` then random actions until no affordable action remains (or ``horizon``
     random actions, when it is not negative); undo everything.
 
