@@ -8,12 +8,13 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Callable, cast
 
 import numpy as np
 import pytest
 
 from geoplan.cli import build_parser, main
-from geoplan.planners import PlannerError, make_planner, planner_options, register_planner
+from geoplan.planners import Planner, PlannerError, make_planner, planner_options, register_planner
 from geoplan.planners.options import BUILTIN_OPTIONS, MCTS, Option, OptionError, check_options, planner_names
 from geoplan.mission import Mission, load_mission
 
@@ -101,7 +102,7 @@ def test_an_error_inside_a_constructor_is_not_disguised(small: Mission, monkeypa
     from geoplan.planners import registry
 
     monkeypatch.setattr(registry, "_REGISTERED", dict(registry._REGISTERED))
-    register_planner("buggy", _Buggy)
+    register_planner("buggy", cast("Callable[..., Planner]", _Buggy))  # not a whole Planner: it fails first
     with pytest.raises(TypeError, match="has no len"):
         make_planner("buggy", small, np.random.default_rng(0), depth=2)
     with pytest.raises(PlannerError, match="does not take the option 'width'"):

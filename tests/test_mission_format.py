@@ -46,6 +46,7 @@ def subschemas(node: Any, where: str = "#") -> Iterator[tuple[str, dict[str, Any
 
 
 def yaml_blocks(path: Path) -> list[str]:
+    cur: list[str]
     blocks, cur, inside = [], [], False
     for line in path.read_text(encoding="utf-8").splitlines():
         if not inside and line.strip() == "```yaml":

@@ -154,6 +154,7 @@ def test_coverage_values_match_the_footprint_geometry(mars_pack: Path) -> None:
     assert fp is not None
     arr = np.array([fp.along, fp.across, fp.offset])
     for pose in [Pose(20, 20, h) for h in range(8)] + [Pose(0, 0, 4), Pose(39, 39, 7), Pose(17, 16, 1)]:
+        want: float | tuple[float, float]
         want, _ = _python_view(pose, mission, searched, weight)
         assert view_value(pose.x, pose.y, pose.heading, arr, searched, weight, sub) == pytest.approx(want, abs=1e-9)
     # the best two-step continuation against enumeration in Python: with one cost per action
