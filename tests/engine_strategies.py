@@ -617,7 +617,7 @@ def bnlearn_evidence(net: DiscreteBayesianNetwork, seed: int, n: int) -> dict[st
     rng = np.random.default_rng(seed)
     sample = forward_sample(net, rng)
     nodes = sorted(net.nodes())
-    chosen = rng.choice(len(nodes), size=n, replace=False) if n else []
+    chosen: np.ndarray | list[int] = rng.choice(len(nodes), size=n, replace=False) if n else []
     return {nodes[int(i)]: sample[nodes[int(i)]] for i in chosen}
 
 

@@ -9,6 +9,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -18,11 +19,14 @@ from pgmpy.readwrite import BIFReader
 import knowledge
 from geoplan.cli import main
 
+if TYPE_CHECKING:  # pragma: no cover
+    from pgmpy.models import DiscreteBayesianNetwork
+
 EXAMPLES = Path(str(importlib.resources.files("pgmpy") / "utils" / "example_models"))
 MARS = Path(__file__).resolve().parents[1] / "domains" / "mars"
 
 
-def pgmpy_original(name: str):  # type: ignore[no-untyped-def]
+def pgmpy_original(name: str) -> "DiscreteBayesianNetwork":
     text = gzip.decompress((EXAMPLES / f"{name}.bif.gz").read_bytes()).decode("utf-8")
     return BIFReader(string=text).get_model()
 
@@ -135,15 +139,16 @@ def test_installed_console_script(tmp_path: Path) -> None:
     assert not (tmp_path / "k.yaml").exists()
 
 
-def _evidence_sets(net, rng: np.random.Generator, n: int):  # type: ignore[no-untyped-def]
+def _evidence_sets(net: "DiscreteBayesianNetwork", rng: np.random.Generator,
+                   n: int) -> list[tuple[dict[str, str], list[str]]]:
     """``n`` (evidence, targets) pairs with evidence of non-zero probability."""
     nodes = sorted(net.nodes())
     ve = VariableElimination(net)
-    out = []
+    out: list[tuple[dict[str, str], list[str]]] = []
     while len(out) < n:
         chosen = rng.choice(len(nodes), size=int(rng.integers(1, 5)) + 2, replace=False)
         names = [nodes[i] for i in chosen]
-        evidence = {}
+        evidence: dict[str, str] = {}
         for v in names[:-2]:
             states = net.get_cpds(v).state_names[v]
             evidence[v] = str(states[int(rng.integers(len(states)))])

@@ -39,6 +39,7 @@ def mars_data(mars_text: str) -> dict[str, Any]:
 def fenced_blocks(path: Path) -> list[tuple[str, str]]:
     """The fenced code blocks of a markdown file: (info string, text), in order."""
     blocks: list[tuple[str, str]] = []
+    lines: list[str]
     info, lines = None, []
     for line in path.read_text(encoding="utf-8").splitlines():
         fence = line.strip()
