@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 import pytest
@@ -455,14 +456,14 @@ def test_an_older_state_format_is_refused(onboard: tuple[Mission, Path]) -> None
         load_state(old, mission)
 
 
-def _camera_reading(mission: Mission, state_file: Path, pose: Pose) -> dict:
+def _camera_reading(mission: Mission, state_file: Path, pose: Pose) -> tuple[dict[str, Any], Pose]:
     from geoplan.rover import apply_motion
 
     action = find_action(mission, "forward+camera")
     return observation_to_json(_reading(mission, action, pose, state_file)), apply_motion(pose, action.motion)
 
 
-def _mutations(mission: Mission) -> list[tuple[str, object, str]]:
+def _mutations(mission: Mission) -> list[tuple[str, Callable[[dict[str, Any]], None], str]]:
     def claim_500(d: dict) -> None:
         d["searched"] = [[d["searched"][0][0], d["searched"][0][1], 500]] + d["searched"][1:]
 

@@ -50,7 +50,8 @@ def _assert_close(got: dict[str, dict[str, float]], expected: dict[str, dict[str
 
 
 ROCK_00 = {("rock", (0, 0)): 1}
-CASES = {
+CASES: dict[str, tuple[tuple[int, int], dict[tuple[str, tuple[int, int]], int],
+                       dict[tuple[str, tuple[int, int], int | None], int], dict[str, str], list[str]]] = {
     "one reading": (
         (2, 2), ROCK_00, {},
         {"Z_colour[0,0,#0]": "light"},
