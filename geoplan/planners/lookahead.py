@@ -36,6 +36,7 @@ entropies (no belief update), so a decision costs about what ``greedy_plus``'s d
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -43,7 +44,7 @@ from knowledge.inference.metrics import entropy_bits
 from knowledge.language import CELL
 
 from ..mission import Mission
-from ..rover import Action, apply_motion
+from ..rover import Action, Pose, apply_motion
 from ..sensors import Observation
 from ..errors import PlannerError
 from .base import MissionState
@@ -125,7 +126,7 @@ class LookaheadPlanner:
                 values[a] = float(_coverage.view_value(p.x, p.y, p.heading, self._fps[a], searched, weight, sub))
         # the rate: least squares through the origin of this decision's sampled gains against
         # their coverage values (nothing carried between decisions: plan changes no state)
-        seen: set[tuple] = set()
+        seen: set[tuple[Any, ...]] = set()
         fg = ff = 0.0
         for a, f in values.items():
             key = observation_key(m, state, a)
@@ -172,7 +173,7 @@ class LookaheadPlanner:
     def update(self, action: Action, observation: Observation) -> None:
         pass
 
-    def diagnostics(self) -> dict:
+    def diagnostics(self) -> dict[str, Any]:
         """Distinct observations estimated at the last decision, the fitted rate and every score."""
         return {"iterations": self.last_evaluations, "rate": self.last_rate, "scores": self.last_scores}
 
@@ -184,13 +185,13 @@ def _reads_cells(mission: Mission, sensor: str) -> bool:
     return any(model.variables[r].plate == CELL for r in model.sensors[sensor].readings)
 
 
-def _mark_view(searched: np.ndarray, pose, fp: np.ndarray, sub: int) -> np.ndarray:
+def _mark_view(searched: np.ndarray, pose: Pose, fp: np.ndarray, sub: int) -> np.ndarray:
     """Mark the unsearched sub-cells of the view from ``pose`` searched; their flat indices."""
     from ..footprint import Footprint, footprint_subcells
 
     rows, cols = searched.shape[0] // sub, searched.shape[1] // sub
     cells = footprint_subcells(pose, Footprint(float(fp[0]), float(fp[1]), float(fp[2])), sub, rows, cols)
     flat = cells[:, 1] * searched.shape[1] + cells[:, 0]
-    fresh = flat[~searched.reshape(-1)[flat]]
+    fresh: np.ndarray = flat[~searched.reshape(-1)[flat]]
     searched.reshape(-1)[fresh] = True
     return fresh
