@@ -41,14 +41,13 @@ from typing import Any
 import numpy as np
 
 from knowledge.inference.metrics import entropy_bits
-from knowledge.language import CELL
 
 from ..mission import Mission
 from ..rover import Action, Pose, apply_motion
 from ..sensors import Observation
 from ..errors import PlannerError
 from .base import MissionState
-from .greedy_plus import GainEstimator, gain_rate, observation_key
+from .greedy_plus import GainEstimator, _local_reads, gain_rate, observation_key
 
 __all__ = ["LookaheadPlanner"]
 
@@ -85,7 +84,7 @@ class LookaheadPlanner:
             # that find instances (a second look finds nothing new), not for a footprint reading
             # cell variables (a second reading of a cell still informs): those are not looked ahead
             if spec is not None and spec.kind == "footprint" and spec.footprint is not None \
-                    and not _reads_cells(mission, spec.reads):
+                    and not _local_reads(mission, spec.name):
                 self._fps[i] = (spec.footprint.along, spec.footprint.across, spec.footprint.offset)
                 self._use[i] = True
         self._cost = np.array([mission.cost(a) for a in acts], dtype=float)
@@ -177,12 +176,6 @@ class LookaheadPlanner:
         """Distinct observations estimated at the last decision, the fitted rate and every score."""
         return {"iterations": self.last_evaluations, "rate": self.last_rate, "scores": self.last_scores}
 
-
-
-def _reads_cells(mission: Mission, sensor: str) -> bool:
-    """Whether the knowledge's ``sensor`` has a reading of a cell-plate variable."""
-    model = mission.model
-    return any(model.variables[r].plate == CELL for r in model.sensors[sensor].readings)
 
 
 def _mark_view(searched: np.ndarray, pose: Pose, fp: np.ndarray, sub: int) -> np.ndarray:
