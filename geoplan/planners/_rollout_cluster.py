@@ -270,7 +270,7 @@ def rollout(seq: np.ndarray | list[int], x: int, y: int, h: int, budget: float, 
                  arr.state, int(n_f), int(n_e), int(n_lam), int(n_ck), float(tol), arr.scratch, int(horizon))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _draw(p: np.ndarray, n: int, rng: np.random.Generator) -> int:
     tot = 0.0
     for i in range(n):
@@ -287,7 +287,7 @@ def _draw(p: np.ndarray, n: int, rng: np.random.Generator) -> int:
     return n - 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_factor(host: int, kid: int, par: int, kp: int, Gsrc: np.ndarray, n_f: int, n_e: int, fh: np.ndarray,
                 fk: np.ndarray, fp: np.ndarray, fkp: np.ndarray, G: np.ndarray, mh: np.ndarray, mw: np.ndarray,
                 inq: np.ndarray, head: np.ndarray, enext: np.ndarray, ef: np.ndarray, eslot: np.ndarray,
@@ -340,7 +340,7 @@ def _rebuild_cell(cell: int, logloc: np.ndarray, bel: np.ndarray, ent: np.ndarra
     return CK.recompute(cell, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx, ccard, tmp1, out)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _instance_posterior(f: int, lrow: int, logloc: np.ndarray, bel: np.ndarray, fh: np.ndarray, fp: np.ndarray,
                         mh: np.ndarray, mw: np.ndarray, head: np.ndarray, enext: np.ndarray, ef: np.ndarray,
                         eslot: np.ndarray, lam: np.ndarray, win_idx: np.ndarray, win_w: np.ndarray, cdec: np.ndarray,

@@ -181,6 +181,35 @@ def _cavity_parent(f: int, s: int, k: int, p: int, kp: int, logloc: np.ndarray, 
 
 
 @njit(cache=True)
+def _window_sums(kid: int, h: int, kc: int, kp: int, f: int, win_idx: np.ndarray, win_w: np.ndarray,
+                 E: np.ndarray, G: np.ndarray, q: np.ndarray, newh: np.ndarray) -> None:
+    """Add the window cells' part of factor f's host message to ``newh``.
+
+    The kernel factor's table mixes the window: P(child = x | window) = sum_j w_j G(x, a_j),
+    so the host's message is w_h G(x, p(x)) + sum_j w_j E_j(x) with E_j(x) = sum_a q_j(a)
+    G(x, a), q_j the cavity of window cell j on the parent (held in ``E[j, :kp]``).  The sum
+    over j is taken first, Q(a) = sum_j w_j q_j(a) (into ``q``), then sum_a Q(a) G(x, a):
+    kp products per window cell instead of kc * kp.  Likewise each window message needs
+    sum_x cav(x) E_j(x) = sum_a q_j(a) A(a) with A(a) = sum_x cav(x) G(x, a).
+    """
+    W = win_idx.shape[2]
+    for a in range(kp):
+        q[a] = 0.0
+    for j in range(W):
+        k = win_idx[kid, h, j]
+        if k < 0 or k == h:
+            continue
+        wj = win_w[kid, h, j]
+        for a in range(kp):
+            q[a] += wj * E[j, a]
+    for x in range(kc):
+        s = 0.0
+        for a in range(kp):
+            s += q[a] * G[f, x, a]
+        newh[x] += s
+
+
+@njit(cache=True)
 def update_factor(f: int, damping: float, fh: np.ndarray, fk: np.ndarray, fp: np.ndarray, fkp: np.ndarray,
                   G: np.ndarray, mh: np.ndarray, mw: np.ndarray, win_idx: np.ndarray, win_w: np.ndarray,
                   logloc: np.ndarray, head: np.ndarray, enext: np.ndarray, ef: np.ndarray, eslot: np.ndarray,
@@ -211,13 +240,11 @@ def update_factor(f: int, damping: float, fh: np.ndarray, fk: np.ndarray, fp: np
         if k < 0 or k == h:
             continue
         _cavity_parent(f, j, k, p, kp, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, full, q)
-        wj = win_w[kid, h, j]
-        for x in range(kc):
-            s = 0.0
-            for a in range(kp):
-                s += q[a] * G[f, x, a]
-            E[j, x] = s
-            newh[x] += wj * s
+        for a in range(kp):
+            E[j, a] = q[a]
+    # sum_j w_j E_j(x) = sum_a Q(a) G(x, a) with Q = sum_j w_j q_j: kp products per window
+    # cell and one pass over G, not kc * kp per window cell (see _window_sums)
+    _window_sums(kid, h, kc, kp, f, win_idx, win_w, E, G, q, newh)
     C = 0.0
     for x in range(kc):
         C += cav[x] * newh[x]
@@ -237,9 +264,9 @@ def update_factor(f: int, damping: float, fh: np.ndarray, fk: np.ndarray, fp: np
         if k < 0 or k == h:
             continue
         wj = win_w[kid, h, j]
-        B = 0.0
-        for x in range(kc):
-            B += cav[x] * E[j, x]
+        B = 0.0  # sum_x cav(x) E_j(x) = sum_a q_j(a) A(a)
+        for a in range(kp):
+            B += E[j, a] * q[a]
         tot = 0.0
         for a in range(kp):
             v = wj * q[a] + C - wj * B
@@ -363,7 +390,7 @@ def instance_table(psi: np.ndarray, loglam: np.ndarray, out: np.ndarray) -> int:
     return OK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _journal_cell(c: int, logloc: np.ndarray, bel: np.ndarray, ent: np.ndarray, head: np.ndarray, journal: Journal,
                   jcount: np.ndarray) -> None:
     """Save cell c's rows before their first change (when the journal is on)."""
@@ -399,7 +426,7 @@ def journal_factor(f: int, mh: np.ndarray, mw: np.ndarray, G: np.ndarray, journa
                 j_mw[f, j, a] = mw[f, j, a]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def journal_cell(c: int, logloc: np.ndarray, bel: np.ndarray, ent: np.ndarray, head: np.ndarray, journal: Journal,
                  jcount: np.ndarray) -> None:
     """:func:`_journal_cell` for callers outside this module."""
@@ -548,13 +575,23 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
             if tot > 0.0:
                 for a in range(kp):
                     q[a] /= tot
+            for a in range(kp):
+                E[j, a] = q[a]
+        # _window_sums, written out (see the docstring)
+        for a in range(kp):
+            q[a] = 0.0
+        for j in range(W):
+            k = win_idx[kid, h, j]
+            if k < 0 or k == h:
+                continue
             wj = win_w[kid, h, j]
-            for x in range(kc):
-                s = 0.0
-                for a in range(kp):
-                    s += q[a] * G[f, x, a]
-                E[j, x] = s
-                newh[x] += wj * s
+            for a in range(kp):
+                q[a] += wj * E[j, a]
+        for x in range(kc):
+            s = 0.0
+            for a in range(kp):
+                s += q[a] * G[f, x, a]
+            newh[x] += s
         C = 0.0
         for x in range(kc):
             C += cav[x] * newh[x]
@@ -575,9 +612,9 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
             if k < 0 or k == h:
                 continue
             wj = win_w[kid, h, j]
-            B = 0.0
-            for x in range(kc):
-                B += cav[x] * E[j, x]
+            B = 0.0  # sum_x cav(x) E_j(x) = sum_a q_j(a) A(a)
+            for a in range(kp):
+                B += E[j, a] * q[a]
             tot = 0.0
             for a in range(kp):
                 v = wj * q[a] + C - wj * B
@@ -641,9 +678,10 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
                         safe = False
                         break
                 if safe:
+                    for a in range(kp):  # the ratio per parent state (q is free by now)
+                        q[a] = mw[f, j, a] / old_w[j, a]
                     for x in range(kc):
-                        a = cdec[p, x]
-                        bel[k, x] *= mw[f, j, a] / old_w[j, a]
+                        bel[k, x] *= q[cdec[p, x]]
                         tot += bel[k, x]
             if safe and tot > 1e-250 and np.isfinite(tot):
                 for x in range(kc):
