@@ -345,8 +345,12 @@ def _instance_posterior(f: int, lrow: int, logloc: np.ndarray, bel: np.ndarray, 
                         mh: np.ndarray, mw: np.ndarray, head: np.ndarray, enext: np.ndarray, ef: np.ndarray,
                         eslot: np.ndarray, lam: np.ndarray, win_idx: np.ndarray, win_w: np.ndarray, cdec: np.ndarray,
                         psi: np.ndarray, kid: int, par: int, kp: int, post: np.ndarray, cav: np.ndarray,
-                        q: np.ndarray) -> None:
-    """P(instance joint | evidence) of the instance of factor f (ClusterBelief._instance_posterior)."""
+                        q: np.ndarray) -> bool:
+    """P(instance joint | evidence) of the instance of factor f (ClusterBelief._instance_posterior).
+
+    Leaves the host's cavity (its belief without the factor's message, normalised) in ``cav``
+    and returns whether it came from the division (every message entry positive, a positive
+    total), which is what the solo re-send computes: it then reuses ``cav``."""
     kc = bel.shape[1]
     ki = psi.shape[2]
     hst = fh[f]
@@ -355,7 +359,8 @@ def _instance_posterior(f: int, lrow: int, logloc: np.ndarray, bel: np.ndarray, 
         v = bel[hst, x] / mh[f, x] if mh[f, x] > 0.0 else 0.0
         cav[x] = v
         tot += v
-    if not tot > 0.0:
+    direct = tot > 0.0
+    if not direct:
         tot = CK._product(hst, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, cav)
     for x in range(kc):
         cav[x] /= tot
@@ -403,6 +408,7 @@ def _instance_posterior(f: int, lrow: int, logloc: np.ndarray, bel: np.ndarray, 
         tot += post[i]
     for i in range(ki):
         post[i] /= tot
+    return direct
 
 
 
@@ -446,9 +452,9 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
     seed1 = np.zeros(1, dtype=np.int64)  # the factor a local update starts from
     tmp1 = tmp[1]
     skc3 = skc[3]
-    moved = np.zeros(rows * cols, dtype=np.int64)
+    moved = np.empty(rows * cols, dtype=np.int64)
     mark = np.zeros(rows * cols, dtype=np.int64)
-    vmoved = np.zeros(rows * cols, dtype=np.int64)
+    vmoved = np.empty(rows * cols, dtype=np.int64)
     vmark = np.zeros(rows * cols, dtype=np.int64)
     kc = bel.shape[1]
     ki = psi.shape[2]
@@ -469,10 +475,10 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
     most += n_cells * rkind.shape[0]
     avail = np.empty(turn.shape[0], dtype=np.int64)
     chosen = np.empty(sub * sub, dtype=np.int64)
-    newc = np.zeros(n_cells, dtype=np.int64)
-    incount = np.zeros(n_cells, dtype=np.int64)
+    newc = np.empty(n_cells, dtype=np.int64)
+    incount = np.empty(n_cells, dtype=np.int64)
     centre = np.zeros(n_cells, dtype=np.bool_)
-    kcount = np.zeros(n_cells, dtype=np.int64)
+    kcount = np.empty(n_cells, dtype=np.int64)
     slot = -np.ones(n_cells, dtype=np.int64)
     tc = np.empty(n_cells, dtype=np.int64)
     order = np.empty(n_cells, dtype=np.int64)
@@ -810,7 +816,8 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
         for r in range(n_m):
             lr = members[r]
             f = inst_f[lr]
-            _instance_posterior(f, lr, logloc, bel, fh, fp, mh, mw, head, enext, ef, eslot, lam, win_idx, win_w, cdec,
+            direct = _instance_posterior(f, lr, logloc, bel, fh, fp, mh, mw, head, enext, ef, eslot, lam, win_idx,
+                                         win_w, cdec,
                                 psi, pkid, ppar, pkp, post, cav, qv)
             si = _draw(post, ki, rng)
             if lr < n_old_l and not jl[lr]:
@@ -891,16 +898,22 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                     iold[xx] = mh[f, xx]
                     if mh[f, xx] < 1e-280:  # CK._TINY
                         safe = False
-                if safe:
-                    tot = 0.0
+                if safe and direct:
+                    # bel[hst] and mh[f] have not changed since _instance_posterior: its
+                    # cavity is this one, bit for bit (the same divisions, sum and scaling)
                     for xx in range(kc):
-                        icav[xx] = bel[hst, xx] / mh[f, xx]
-                        tot += icav[xx]
+                        icav[xx] = cav[xx]
                 else:
-                    tot = CK._product(hst, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, icav)
-                if tot > 0.0:
-                    for xx in range(kc):
-                        icav[xx] /= tot
+                    if safe:
+                        tot = 0.0
+                        for xx in range(kc):
+                            icav[xx] = bel[hst, xx] / mh[f, xx]
+                            tot += icav[xx]
+                    else:
+                        tot = CK._product(hst, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, icav)
+                    if tot > 0.0:
+                        for xx in range(kc):
+                            icav[xx] /= tot
                 for xx in range(kc):
                     inew[xx] = wh * G[f, xx, 0]
                 C = 0.0
