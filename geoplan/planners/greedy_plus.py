@@ -37,7 +37,7 @@ from ..sensors import Observation, coverage, observe_belief
 from ..errors import PlannerError
 from .base import MissionState
 
-__all__ = ["GreedyPlusPlanner", "observation_key", "exact_local_gain", "GainEstimator"]
+__all__ = ["GreedyPlusPlanner", "RatePlanner", "observation_key", "exact_local_gain", "GainEstimator"]
 
 #: the most joint outcomes of a local sensor enumerated exactly
 MAX_OUTCOMES = 512
@@ -220,17 +220,17 @@ class GainEstimator:
         return total / self.samples
 
 
-class GreedyPlusPlanner:
-    """The highest expected information gain per cost, estimated once per distinct
-    observation, exactly for local sensors, with ``samples`` compiled common-random-number
-    samples for footprints (see the module docstring)."""
+class RatePlanner:
+    """What ``greedy_plus`` and ``lookahead`` share: the gain estimator's options, the available
+    actions, and the choice of the highest score (the first on a tie, every score recorded).
+    A subclass says how an action is scored (:meth:`scorer`)."""
 
-    name = "greedy_plus"
+    name = "rate"
 
     def __init__(self, mission: Mission, rng: np.random.Generator, samples: int = 32, exact: bool = True,
                  common: bool = True, compiled: bool = True) -> None:
         if samples < 1:
-            raise PlannerError("greedy_plus needs at least 1 sample per action")
+            raise PlannerError(f"{self.name} needs at least 1 sample per action")
         self.mission = mission
         self.rng = rng
         self.samples = int(samples)
@@ -240,28 +240,42 @@ class GreedyPlusPlanner:
         self.last_scores: list[tuple[str, float]] = []
         self.last_evaluations = 0
 
+    def scorer(self, state: MissionState, avail: list[int], est: GainEstimator) -> Callable[[int], float]:
+        """The score of each available action (a function of its index), from ``state``."""
+        raise NotImplementedError
+
     def plan(self, state: MissionState) -> Action:
         m = state.mission
         avail = [int(i) for i in np.nonzero(state.mask())[0]]
         if not avail:
             raise PlannerError("no action is available")
         est = GainEstimator(state, self.rng, self.samples, self.exact, self.common, self.compiled)
+        score = self.scorer(state, avail, est)
         best, best_score = avail[0], -math.inf
         self.last_scores = []
         for a in avail:
-            cost = m.cost(m.actions[a])
-            g = est.gain(a)
-            score = gain_rate(g, cost)
-            self.last_scores.append((m.actions[a].name, score))
-            if score > best_score:
-                best, best_score = a, score
+            value = score(a)
+            self.last_scores.append((m.actions[a].name, value))
+            if value > best_score:
+                best, best_score = a, value
         self.last_evaluations = est.evaluations
         return m.actions[best]
 
     def update(self, action: Action, observation: Observation) -> None:
         pass
 
+
+class GreedyPlusPlanner(RatePlanner):
+    """The highest expected information gain per cost, estimated once per distinct
+    observation, exactly for local sensors, with ``samples`` compiled common-random-number
+    samples for footprints (see the module docstring)."""
+
+    name = "greedy_plus"
+
+    def scorer(self, state: MissionState, avail: list[int], est: GainEstimator) -> Callable[[int], float]:
+        m = state.mission
+        return lambda a: gain_rate(est.gain(a), m.cost(m.actions[a]))
+
     def diagnostics(self) -> dict[str, Any]:
         """Distinct observations estimated at the last decision, and every action's score."""
         return {"iterations": self.last_evaluations, "scores": self.last_scores}
-

@@ -36,23 +36,22 @@ entropies (no belief update), so a decision costs about what ``greedy_plus``'s d
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from knowledge.inference.metrics import entropy_bits
 
 from ..mission import Mission
-from ..rover import Action, Pose, apply_motion
-from ..sensors import Observation
+from ..rover import Pose, apply_motion
 from ..errors import PlannerError
 from .base import MissionState
-from .greedy_plus import GainEstimator, _local_reads, gain_rate, observation_key
+from .greedy_plus import GainEstimator, RatePlanner, _local_reads, gain_rate, observation_key
 
 __all__ = ["LookaheadPlanner"]
 
 
-class LookaheadPlanner:
+class LookaheadPlanner(RatePlanner):
     """Information rate of the best short path (see the module docstring)."""
 
     name = "lookahead"
@@ -60,18 +59,11 @@ class LookaheadPlanner:
     def __init__(self, mission: Mission, rng: np.random.Generator, samples: int = 32, exact: bool = True,
                  common: bool = True, compiled: bool = True, depth: int = 2, discount: float = 1.0,
                  prior_rate: float | None = None) -> None:
-        if samples < 1:
-            raise PlannerError("lookahead needs at least 1 sample per action")
+        super().__init__(mission, rng, samples, exact, common, compiled)
         if depth < 0:
             raise PlannerError("lookahead needs depth >= 0")
-        self.mission = mission
-        self.rng = rng
-        self.samples = int(samples)
         self.depth = int(depth)
         self.discount = float(discount)
-        self.exact = bool(exact)
-        self.common = bool(common)
-        self.compiled = bool(compiled)
         self.prior_rate = prior_rate
         acts = mission.actions
         self._turn = np.array([a.motion.turn for a in acts], dtype=np.int64)
@@ -92,8 +84,6 @@ class LookaheadPlanner:
         self._step_cost = float(min(step_costs)) if step_costs else 0.0
         self._obstacles = (mission.obstacles if mission.obstacles is not None
                            else np.zeros((mission.rows, mission.cols), dtype=np.bool_))
-        self.last_scores: list[tuple[str, float]] = []
-        self.last_evaluations = 0
         self.last_rate = 0.0
 
     def _weights(self, state: MissionState) -> np.ndarray:
@@ -105,14 +95,10 @@ class LookaheadPlanner:
             w += entropy_bits(marg) / math.log2(max(marg.shape[1], 2))
         return np.ascontiguousarray(w.reshape(m.rows, m.cols))
 
-    def plan(self, state: MissionState) -> Action:
+    def scorer(self, state: MissionState, avail: list[int], est: GainEstimator) -> Callable[[int], float]:
         from . import _coverage
 
         m = state.mission
-        avail = [int(i) for i in np.nonzero(state.mask())[0]]
-        if not avail:
-            raise PlannerError("no action is available")
-        est = GainEstimator(state, self.rng, self.samples, self.exact, self.common, self.compiled)
         weight = self._weights(state)
         sub = m.subgrid
         searched = state.rmap.searched
@@ -136,10 +122,10 @@ class LookaheadPlanner:
             ff += f * f
         rate = max(fg / ff, 0.0) if ff > 0 else (self.prior_rate or 0.0)
         self.last_rate = rate
-        best, best_score = avail[0], -math.inf
-        self.last_scores = []
         work = None
-        for a in avail:
+
+        def path_rate(a: int) -> float:
+            nonlocal work
             action = m.actions[a]
             cost = m.cost(action)
             left = state.budget - cost
@@ -161,16 +147,9 @@ class LookaheadPlanner:
                 if undo is not None:
                     work.reshape(-1)[undo] = False
             c_path = cost + float(c_more)
-            g = gains[a] + v
-            score = gain_rate(g, c_path)
-            self.last_scores.append((action.name, score))
-            if score > best_score:
-                best, best_score = a, score
-        self.last_evaluations = est.evaluations
-        return m.actions[best]
+            return gain_rate(gains[a] + v, c_path)
 
-    def update(self, action: Action, observation: Observation) -> None:
-        pass
+        return path_rate
 
     def diagnostics(self) -> dict[str, Any]:
         """Distinct observations estimated at the last decision, the fitted rate and every score."""
