@@ -43,6 +43,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
+from typing import Callable
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -242,30 +243,28 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     print(f"load average at start (1/5/15 min): {' '.join(f'{x:.2f}' for x in os.getloadavg())}, "
           f"{os.cpu_count()} cores\n")
-    if args.part in ("worlds", "all"):
-        start = _clock()
-        print("Worlds drawn from the model: target marginals against variable elimination\n")
+
+    def worlds() -> list[str]:
         lo, hi = (int(x) for x in args.instances.split(","))
-        print(f"{lo}-{hi} instances per cell (capped by the world)\n")
-        print("\n".join(world_table(args.models.split(","), [int(x) for x in args.sizes.split(",")], args.worlds,
-                                     (lo, hi))))
-        print(f"\n{_timing(start)}\n")
-    if args.part in ("bistable", "all"):
-        start = _clock()
-        print("Mixed rocks in one cell (Mars 2x2): the fixed point held and the others\n")
-        print("\n".join(bistable_table(args.restarts)))
-        print(f"\n{_timing(start)}\n")
-    if args.part in ("kernel", "all"):
-        start = _clock()
-        print("Mars pack with kernels, uniform random evidence: largest absolute marginal error against "
-              "variable elimination\n")
-        print("\n".join(mars_table(args.seeds, args.max_size, args.generic_max)))
-        print(f"\n{_timing(start)}\n")
-    if args.part in ("bnlearn", "all"):
-        start = _clock()
-        print("bnlearn networks: generic loopy_bp against variable elimination\n")
-        print("\n".join(bnlearn_table(args.bnlearn_seeds)))
-        print(f"\n{_timing(start)}\n")
+        return [f"{lo}-{hi} instances per cell (capped by the world)", ""] + world_table(
+            args.models.split(","), [int(x) for x in args.sizes.split(",")], args.worlds, (lo, hi))
+
+    # each part: its title, then its table, then the time it took
+    parts: list[tuple[str, str, Callable[[], list[str]]]] = [
+        ("worlds", "Worlds drawn from the model: target marginals against variable elimination", worlds),
+        ("bistable", "Mixed rocks in one cell (Mars 2x2): the fixed point held and the others",
+         lambda: bistable_table(args.restarts)),
+        ("kernel", "Mars pack with kernels, uniform random evidence: largest absolute marginal error against "
+                   "variable elimination", lambda: mars_table(args.seeds, args.max_size, args.generic_max)),
+        ("bnlearn", "bnlearn networks: generic loopy_bp against variable elimination",
+         lambda: bnlearn_table(args.bnlearn_seeds)),
+    ]
+    for part, title, table in parts:
+        if args.part in (part, "all"):
+            start = _clock()
+            print(f"{title}\n")
+            print("\n".join(table()))
+            print(f"\n{_timing(start)}\n")
     return 0
 
 

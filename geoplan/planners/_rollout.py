@@ -57,6 +57,8 @@ FOOTPRINT, LOCAL = 0, 1
 CHANNEL, BARE = 0, 1
 
 
+# alike in shape to _rollout_cluster.ClusterRolloutArrays: each engine's rollout takes arrays
+# of its own (different belief arrays, sensors and instance rows), so the two are kept apart
 @dataclass
 class RolloutArrays:
     """Everything a compiled rollout needs besides the belief's tuples."""
@@ -110,6 +112,8 @@ def prepare(mission: Mission, belief: CompiledTreeBelief, rmap: RoverMap, spare:
     p = belief.plan
     model = mission.model
     names = list(mission.sensors)
+    # the action arrays as _rollout_cluster.prepare builds them (that one adds each action's
+    # cost); keep the two in step
     turn = np.array([a.motion.turn for a in mission.actions], dtype=np.int64)
     adv = np.array([a.motion.advance for a in mission.actions], dtype=np.int64)
     sens = np.array([names.index(a.sensor) if a.sensor else -1 for a in mission.actions], dtype=np.int64)
@@ -158,6 +162,8 @@ def prepare(mission: Mission, belief: CompiledTreeBelief, rmap: RoverMap, spare:
         const = bool(np.all(dens == dens[0]))
     obstacles = mission.obstacles if mission.obstacles is not None else np.zeros((mission.rows, mission.cols), bool)
     n_cells = mission.rows * mission.cols
+    # the recognised instances by cell, listed as _rollout_cluster.prepare lists them (with each
+    # instance's root copy here, its lambda row there): keep the two lists' layout in step
     known = [(key, i) for key, i in rmap.known.items() if plate is not None and key[0] == plate]
     cap = len(known) + spare
     head = -np.ones(n_cells, dtype=np.int64)
@@ -273,12 +279,15 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
     # of a view are gathered and read in one loop): every inlined call site is compiled
     # anew, and the compile time grows with them.  The save-and-read blocks stay written out
     # rather than as a helper over the tuples (a fifth of the speed, bench_mcts.py).
+    # _rollout_cluster._play is this loop again on the general engine's arrays, written out for
+    # the same reason: the blocks marked "as in _rollout_cluster._play" must be kept in step.
     while True:
         # stop early rather than overrun the reserved room (a view adds at most one copy per
         # sub-cell it covers, a local reading one)
         if n_copies + most + 1 > room_copies or n_inst + most + 1 > room_inst:
             break
         # -- the next action ----------------------------------------------------------
+        # (as in _rollout_cluster._play, which checks each action's whole cost, not the sensor's)
         if k < seq.shape[0]:
             a = seq[k]
         elif horizon >= 0 and k - seq.shape[0] >= horizon:
@@ -322,7 +331,9 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
         if kind[s] == LOCAL:
             t = utype[s]
             if lkind[s] == BARE:
-                # a bare reading of a new copy's root: drawn, then folded in on the node
+                # a bare reading of a new copy's root: drawn, then folded in on the node.  A new
+                # copy is written out here and twice below: as an inlined helper (with the read)
+                # it cost a fifth of the speed (bench_mcts.py); keep the three in step
                 c = n_copies
                 n_copies += 1
                 copy_type[c] = t
@@ -342,6 +353,7 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
             # the cell unit's channels, read like an instance in view
             c = cell_unit[t, cell]
             if c < 0:
+                # a new copy, as for the bare reading above (written out, see there)
                 c = n_copies
                 n_copies += 1
                 copy_type[c] = t
@@ -357,6 +369,8 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
             n_pend = 1
         else:
             # -- a footprint: which sub-cells, which of them new ----------------------------
+            # (the rectangle and its test as in _rollout_cluster._play and _coverage._view, each
+            # written out in its compiled loop; all three keep to geoplan.footprint's eps and centres)
             along, across, off = fp[s, 0], fp[s, 1], fp[s, 2]
             cx = (x + 0.5) * sub
             cy = (y + 0.5) * sub
@@ -375,7 +389,8 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
             hi_y = min(int(math.ceil(max(ys))), rows * sub)
             t = utype[s]
             # one pass over the footprint, cell by cell: the cells it touches, and the sub-cells
-            # not searched before (marked searched now), gathered by cell
+            # not searched before (marked searched now), gathered by cell (as in
+            # _rollout_cluster._play, whose pass also counts the sub-cells in view and the centre)
             for sy in range(lo_y, hi_y):
                 ry = sy // sub
                 dy = sy + 0.5 - cy
@@ -410,6 +425,7 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
         while phase < n_tc:
             if phase < 0:
                 if kind[s] != LOCAL and t >= 0:
+                    # the known instances in view, as in _rollout_cluster._play
                     for q in range(n_tc):
                         ci = touched_cells[q]
                         e = head[ci]
@@ -424,7 +440,8 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                             e = nxt[e]
             else:
                 # the new instances: k distinct sub-cells of the cell's n new ones (Floyd's
-                # sampling)
+                # sampling, drawn as in _rollout_cluster._play, which then sorts them: keep the
+                # draws in step)
                 q = phase
                 n_pend = 0
                 ci = touched_cells[q]
@@ -443,6 +460,8 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                 for e2 in range(n_chosen):
                     sx = bucket[q, chosen[e2], 0]
                     sy = bucket[q, chosen[e2], 1]
+                    # a new copy (written out, see the bare reading above), then the instance
+                    # pushed on its cell's list as in _rollout_cluster._play
                     c = n_copies
                     n_copies += 1
                     copy_type[c] = t
@@ -546,6 +565,7 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
         _copy_row(t_msg, msg, q, c)
         _copy_row(t_gst, gst, q, c)
         touched[c] = False
+    # the map's and the instance lists' undo, as in _rollout_cluster._play
     flat = searched.reshape(-1)  # a view: the map is C-contiguous
     for q in range(n_f):
         flat[flips[q]] = False
@@ -561,6 +581,8 @@ def _save(c: int, copy_type: np.ndarray, copy_cell: np.ndarray, type_kernel: np.
           dirty: np.ndarray, ev: np.ndarray, zc: np.ndarray, marg: np.ndarray, ev0: np.ndarray, zc0: np.ndarray,
           marg0: np.ndarray) -> None:
     """Before copy c's update: save the rows of the cells in its window not saved yet."""
+    # the window walk of kernels._mark_window, which only marks: alike in shape, kept apart
+    # (this one saves each row on its first touch)
     kern = type_kernel[copy_type[c]]
     cell = copy_cell[c]
     for j in range(win_idx.shape[2]):

@@ -311,6 +311,8 @@ def update_copy(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndar
         for x in range(node_card[f + node]):
             lam[c, node, x] *= inv
     if ok:
+        # the fold above again, for likelihoods on the unit's nodes themselves: written out for
+        # the same 12%; keep the underflow floor and the rescaling in step with it
         for r in range(node_local.shape[0]):
             node = node_local[r]
             m = 0.0
@@ -369,6 +371,8 @@ def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, S: tup
     marg, ent = S[7], S[8]
     dirty = np.zeros(marg.shape[0], dtype=np.bool_)
     done = copies.shape[0]
+    # the batch loop of update_node_batch and sample_update_batch too: each inlines its own
+    # update_copy call (one call site per entry point); keep the stop and the refresh in step
     for r in range(copies.shape[0]):
         c = copies[r]
         status, _ = update_copy(c, chans, liks[r], none, none_l, S, P, W, False)
@@ -382,6 +386,8 @@ def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, S: tup
 @njit(cache=True, inline="always")
 def _mark_window(c: int, copy_type: np.ndarray, copy_cell: np.ndarray, type_kernel: np.ndarray, win_idx: np.ndarray,
                  dirty: np.ndarray) -> None:
+    # the window walk of geoplan.planners._rollout._save, which also saves each row on its
+    # first touch: alike in shape, kept apart (this one only marks)
     kern = type_kernel[copy_type[c]]
     cell = copy_cell[c]
     for j in range(win_idx.shape[2]):
@@ -413,6 +419,7 @@ def update_node_batch(copies: np.ndarray, node: int, liks: np.ndarray, S: tuple[
     marg, ent = S[7], S[8]
     dirty = np.zeros(marg.shape[0], dtype=np.bool_)
     done = copies.shape[0]
+    # update_batch's loop (see there) for node likelihoods
     for r in range(copies.shape[0]):
         c = copies[r]
         status, _ = update_copy(c, none, none_l, nodes, liks[r:r + 1], S, P, W, False)
@@ -500,6 +507,8 @@ def refresh_entropy(marg: np.ndarray, ent: np.ndarray) -> float:
 @njit(cache=True, inline="always")
 def _draw(p: np.ndarray, n: int, rng: np.random.Generator) -> int:
     """A state drawn from the unnormalised weights p[:n]."""
+    # geoplan.planners._rollout_cluster._draw is the general engine's copy: a shared helper would
+    # cross the engines' modules.  Keep the draw and its rounding rule in step (seeded results).
     tot = 0.0
     for x in range(n):
         tot += p[x]
@@ -586,7 +595,8 @@ def sample_update_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.rando
     nw = _window_cavities(c, cell, kern, win_idx, msg, ev, zc, prior, cav)
     if nw < 0:
         return IMPOSSIBLE
-    # the draw, as in sample_copy
+    # the draw, written out as in sample_copy (see there: a shared helper cost a fifth of the
+    # rollouts' speed); keep the two in step
     unit_likelihood(t, lam[c], type_first, type_size, node_parent, node_card, node_cpt, K, buf, g)
     for l in range(K):
         g[l] = 0.0
@@ -669,6 +679,7 @@ def sample_update_batch(copies: np.ndarray, chans: np.ndarray, out: np.ndarray, 
     marg, ent = S[7], S[8]
     dirty = np.zeros(marg.shape[0], dtype=np.bool_)
     done = copies.shape[0]
+    # update_batch's loop (see there) with a draw before each update
     for r in range(copies.shape[0]):
         c = copies[r]
         sample_copy(c, chans, out[r], rng, S, P, W)
@@ -697,6 +708,8 @@ def index_copies(start: int, end: int, copy_type: np.ndarray, copy_cell: np.ndar
             i = win_idx[kern, copy_cell[c], j]
             if i < 0:
                 break
+            # a linked-list push, alike in shape to the edges of _rollout_cluster._add_factor
+            # (factors by cell there, copies by cell here)
             cell_copy[n_e] = c
             cell_next[n_e] = cell_head[i]
             cell_head[i] = n_e
@@ -751,6 +764,8 @@ def sweep_local(queue: np.ndarray, n_queue: int, inq: np.ndarray, cell_head: np.
             if expect[j] <= tol:
                 continue
             i = win_idx[kern, cell, j]
+            # the same ring-buffer push stands in cluster_kernels.propagate (factors there, unit
+            # copies here): a shared helper would cross the engines' modules
             e = cell_head[i]
             while e >= 0:
                 o = cell_copy[e]
