@@ -38,6 +38,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["ClusterPlan", "PlatePlan", "compile_cluster_plan", "cluster_unsupported_reason", "MAX_CLUSTER"]
 
 from ..limits import MAX_CLUSTER, MAX_TABLE
+from .grid import compile_refusal
 
 
 def _is_channel(model: KnowledgeModel, name: str) -> bool:
@@ -156,11 +157,7 @@ def _cpt_lookup(v: Variable, parent_states: dict[str, np.ndarray], child_states:
 
 def cluster_unsupported_reason(model: KnowledgeModel) -> str | None:
     """Why the general engine cannot run ``model`` (None when it can)."""
-    try:
-        compile_cluster_plan(model, 1, 1)
-    except KnowledgeError as exc:
-        return str(exc)
-    return None
+    return compile_refusal(compile_cluster_plan, model)
 
 
 def compile_cluster_plan(model: KnowledgeModel, rows: int, cols: int) -> ClusterPlan:

@@ -1,10 +1,14 @@
-"""What both belief engines share: the grid, cell checks and the joint entropy of the targets."""
+"""What both belief engines share: the grid, cell checks, the joint entropy of the targets, and
+why an engine refuses a model."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, Callable
 
 from ..errors import InferenceError, KnowledgeError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..language import KnowledgeModel
 
 __all__ = ["GridViews"]
 
@@ -192,3 +196,13 @@ def sample_detections(rho: Any, subcells: Any, detection: float, false_detection
     pc = np.where(rest > 0, (1.0 - rho) * false_detection / np.where(rest > 0, rest, 1.0), 0.0)
     clutter = rng.binomial(n - real, np.clip(pc, 0.0, 1.0)) if false_detection > 0 else np.zeros_like(real)
     return real, clutter
+
+
+def compile_refusal(compile: Callable[[KnowledgeModel, int, int], object], model: KnowledgeModel) -> str | None:
+    """Why an engine's ``compile(model, 1, 1)`` refuses ``model`` (its :class:`KnowledgeError`'s
+    message; None when it compiles): what each engine's ``unsupported_reason`` says."""
+    try:
+        compile(model, 1, 1)
+    except KnowledgeError as exc:
+        return str(exc)
+    return None

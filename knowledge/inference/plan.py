@@ -23,6 +23,7 @@ import numpy as np
 
 from ..errors import KnowledgeError
 from ..language import CELL, Kernel, KnowledgeModel
+from .grid import compile_refusal
 
 __all__ = ["OnlinePlan", "compile_plan", "unsupported_reason"]
 
@@ -124,11 +125,7 @@ class OnlinePlan:
 
 def unsupported_reason(model: KnowledgeModel) -> str | None:
     """Why the online engine cannot run ``model`` (None when it can)."""
-    try:
-        compile_plan(model, 1, 1)
-    except KnowledgeError as exc:
-        return str(exc)
-    return None
+    return compile_refusal(compile_plan, model)
 
 
 def _analyse(model: KnowledgeModel) -> tuple[str, dict[str, str | None], dict[str, list[str]]]:
