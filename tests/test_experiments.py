@@ -23,6 +23,7 @@ from geoplan.experiments import (FIELDS, TIMING_FIELDS, load_experiment, load_su
                                  schema_path, without_timings, write_report)
 from geoplan.experiments.report import ranking
 from geoplan.planners import PlannerError, registry
+from geoplan.planners.builtin import RandomPlanner
 from knowledge.errors import GeoplanError, KnowledgeError
 from missions import small_text
 
@@ -298,25 +299,20 @@ def test_a_run_killed_by_sigkill_resumes_with_every_mission_once(tmp_path: Path,
     assert _sorted(lines) == _sorted(read_results(tmp_path / "whole" / "results.jsonl")[0])
 
 
-class _Flaky:
-    """A planner that fails, at its first step, in about half of the seeds."""
+class _Flaky(RandomPlanner):
+    """The random planner, failing at its first step in about half of the seeds."""
 
     name = "flaky"
 
     def __init__(self, mission: Any, rng: np.random.Generator, fail: bool = True) -> None:
-        self.rng, self.fail = rng, fail
+        super().__init__(mission, rng)
+        self.fail = fail
         self.doomed = fail and rng.random() < 0.5
 
     def plan(self, state: Any) -> Any:
         if self.doomed:
             raise RuntimeError("flaky failure")
-        acts = state.available()
-        if not acts:
-            raise PlannerError("no action is available")
-        return acts[int(self.rng.integers(len(acts)))]
-
-    def update(self, action: Any, observation: Any) -> None:
-        pass
+        return super().plan(state)
 
 
 def test_a_failing_mission_is_recorded_and_the_others_complete(tmp_path: Path, mars_pack: Path,
