@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from typing import Iterable, cast
+from typing import Iterable, Iterator, cast
 
 
 from .._yaml import NONDECIMAL_HINT, Node
@@ -165,6 +165,20 @@ class CheckerBase:
             if k not in node.value:
                 self.err(at or node, f"{where} lacks the required key '{k}'",
                          _REQUIRED_HINTS.get(k, ""), key=k)
+
+    def entries(self, section: Node, m: dict[str, Node], what: str, allowed: Iterable[str], hint: str = "",
+                required: Iterable[str] = ()) -> Iterator[tuple[str, Node, dict[str, Node]]]:
+        """The entries of the section mapping ``m`` (read from ``section``) named validly and
+        written as mappings, as ``(name, node, mapping)``, each after its unknown and missing
+        keys are reported (a missing one at its name); ``what`` names one entry ("plate")."""
+        for name, sub in m.items():
+            if not self.name(section.pos_of(name), name, f"{what} name"):
+                continue
+            sm = self.mapping(sub, f"{what} '{name}'", hint)
+            if sm is None:
+                continue
+            self.keys(sub, allowed, f"{what} '{name}'", required=required, at=section.pos_of(name))
+            yield name, sub, sm
 
     def string(self, node: Node | None, what: str, default: str = "") -> str:
         if node is None:

@@ -54,13 +54,7 @@ class StructureChecks(CheckerBase):
         m = self.mapping(node, "plates")
         if m is None or node is None:
             return plates
-        for name, pnode in m.items():
-            if not self.name(node.pos_of(name), name, "plate name"):
-                continue
-            pm = self.mapping(pnode, f"plate '{name}'")
-            if pm is None:
-                continue
-            self.keys(pnode, _PLATE_KEYS, f"plate '{name}'")
+        for name, pnode, pm in self.entries(node, m, "plate", _PLATE_KEYS):
             inside = pm.get("inside")
             if name == CELL:
                 if inside is not None:
@@ -211,13 +205,8 @@ class StructureChecks(CheckerBase):
         self.declared = set(m)
         if not m:
             self.err(node, "'variables' is empty", "declare at least one variable", key="variables")
-        for name, vnode in m.items():
-            if not self.name(node.pos_of(name), name, "variable name"):
-                continue
-            vm = self.mapping(vnode, f"variable '{name}'", "give its 'states' and its 'prior' or 'cpt'")
-            if vm is None:
-                continue
-            self.keys(vnode, _VAR_KEYS, f"variable '{name}'", required=("states",), at=node.pos_of(name))
+        for name, vnode, vm in self.entries(node, m, "variable", _VAR_KEYS,
+                                            "give its 'states' and its 'prior' or 'cpt'", required=("states",)):
             role = self.string(vm.get("role"), "role", "latent")
             if role not in ROLES:
                 self.err(vm["role"], f"unknown role '{role}' of '{name}', expected one of {', '.join(ROLES)}",
@@ -245,13 +234,8 @@ class StructureChecks(CheckerBase):
         m = self.mapping(node, "sensors")
         if m is None or node is None:
             return sensors
-        for sname, snode in m.items():
-            if not self.name(node.pos_of(sname), sname, "sensor name"):
-                continue
-            sm = self.mapping(snode, f"sensor '{sname}'", _REQUIRED_HINTS["readings"])
-            if sm is None:
-                continue
-            self.keys(snode, _SENSOR_KEYS, f"sensor '{sname}'", required=("readings",), at=node.pos_of(sname))
+        for sname, snode, sm in self.entries(node, m, "sensor", _SENSOR_KEYS, _REQUIRED_HINTS["readings"],
+                                             required=("readings",)):
             rnode = sm.get("readings")
             rm = self.mapping(rnode, f"the readings of sensor '{sname}'", "map each reading name to its "
                                                                             "'measures' and 'cpt'")
