@@ -27,6 +27,7 @@ STEPS: tuple[tuple[int, int], ...] = ((1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0
 HEADING_NAMES = ("E", "NE", "N", "NW", "W", "SW", "S", "SE")
 
 
+# (alike in shape only to geoplan.testing.Finding: a frozen record of three fields and its text)
 @dataclass(frozen=True)
 class Pose:
     """Where the rover is: cell (x, y) and heading 0..7."""

@@ -40,6 +40,7 @@ DEFAULT_BUDGET = 6.0
 QUICK_OPTIONS: dict[str, dict[str, Any]] = {"mcts": {"iterations": 8}, "greedy": {"samples": 4}}
 
 
+# (alike in shape only to geoplan.rover.Pose: a frozen record of three fields and its text)
 @dataclass(frozen=True)
 class Finding:
     """One line of a check: what was checked, whether it passed, and what was found."""

@@ -108,6 +108,8 @@ class _ExperimentChecker(CheckerBase):
                               trials, seed, self.text(top.get("description"), "description"), reference, self.path,
                               _fingerprint(mission))
 
+    # pack and reference open alike (an optional file name relative to the experiment file),
+    # alike in shape only: each then looks for and reads its own kind of file
     def pack(self, node: Node | None, base: Path) -> Mission | None:
         if node is None:
             return None
@@ -136,6 +138,7 @@ class _ExperimentChecker(CheckerBase):
                 self.err(node, str(exc), key="pack")
             return None
 
+    # (opens like pack above, see there)
     def reference(self, node: Node | None, base: Path) -> Reference | None:
         if node is None:
             return None

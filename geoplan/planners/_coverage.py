@@ -32,7 +32,7 @@ def _view(x: int, y: int, h: int, fp: np.ndarray, searched: np.ndarray, weight: 
     to ``flips`` (flat indices) from ``n_f``; returns (value, new n_f)."""
     # the rectangle and its test as _rollout._play and _rollout_cluster._play write them out
     # inline (split into helpers, MCTS ran a fifth slower: _rollout's docstring); this one sums
-    # weights where they gather sub-cells by cell.  All keep geoplan.footprint's eps and centres.
+    # weights instead.  All keep geoplan.footprint's eps (tests/test_planners_plus.py checks this one).
     along, across, off = fp[0], fp[1], fp[2]
     cx = (x + 0.5) * sub
     cy = (y + 0.5) * sub

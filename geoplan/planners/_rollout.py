@@ -113,7 +113,7 @@ def prepare(mission: Mission, belief: CompiledTreeBelief, rmap: RoverMap, spare:
     model = mission.model
     names = list(mission.sensors)
     # the action arrays as _rollout_cluster.prepare builds them (that one adds each action's
-    # cost); keep the two in step
+    # cost): three lines kept beside the rest of each engine's prepare; keep them in step
     turn = np.array([a.motion.turn for a in mission.actions], dtype=np.int64)
     adv = np.array([a.motion.advance for a in mission.actions], dtype=np.int64)
     sens = np.array([names.index(a.sensor) if a.sensor else -1 for a in mission.actions], dtype=np.int64)
@@ -369,8 +369,8 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
             n_pend = 1
         else:
             # -- a footprint: which sub-cells, which of them new ----------------------------
-            # (the rectangle and its test as in _rollout_cluster._play and _coverage._view, each
-            # written out in its compiled loop; all three keep to geoplan.footprint's eps and centres)
+            # (the rectangle and its test as in _rollout_cluster._play and _coverage._view, written
+            # out in each loop for the module docstring's reason; all keep geoplan.footprint's eps)
             along, across, off = fp[s, 0], fp[s, 1], fp[s, 2]
             cx = (x + 0.5) * sub
             cy = (y + 0.5) * sub

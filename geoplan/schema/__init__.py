@@ -18,6 +18,8 @@ from typing import Any
 
 __all__ = ["mission_schema_path", "load_mission_schema", "MISSION_SCHEMA_ID"]
 
+# The same two readers as knowledge/schema/__init__.py has for the knowledge schema: each
+# package ships and reads its own file, and a shared helper would save one line each.
 #: The identifier of the schema of mission format version 1.
 MISSION_SCHEMA_ID = "https://geoplan.dev/schema/mission-1.json"
 

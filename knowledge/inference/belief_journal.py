@@ -110,6 +110,8 @@ class TreeJournal(TreeState):
                                tuple(float(x) for x in g)) for c, w, reads, g in reg.get("clutter", [])}
         return b
 
+    # the doctest below is ClusterBelief.trial's (cluster_journal.py) on this engine: both engines
+    # promise the same undo, each through its own journal
     @contextmanager
     def trial(self: _B, local: bool = False) -> Iterator[_B]:
         """Try readings out and undo them afterwards: everything changed inside the ``with`` block

@@ -72,6 +72,8 @@ class ClusterJournal(ClusterState):
         self._pending.clear()
         self._moved.clear()
 
+    # the doctest below is Belief.trial's (belief_journal.py) on this engine: both engines
+    # promise the same undo, each through its own journal
     @contextmanager
     def trial(self: _C, local: bool = False) -> Iterator[_C]:
         """Try readings out and undo them afterwards (updates use ``trial_tol`` inside).

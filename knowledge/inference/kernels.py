@@ -311,8 +311,8 @@ def update_copy(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndar
         for x in range(node_card[f + node]):
             lam[c, node, x] *= inv
     if ok:
-        # the fold above again, for likelihoods on the unit's nodes themselves: written out for
-        # the same 12%; keep the underflow floor and the rescaling in step with it
+        # the fold above again, for likelihoods on the unit's nodes themselves, written out like
+        # it (as a helper call the fold cost 12%); keep the underflow floor and rescaling in step
         for r in range(node_local.shape[0]):
             node = node_local[r]
             m = 0.0
@@ -371,8 +371,8 @@ def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, S: tup
     marg, ent = S[7], S[8]
     dirty = np.zeros(marg.shape[0], dtype=np.bool_)
     done = copies.shape[0]
-    # the batch loop of update_node_batch and sample_update_batch too: each inlines its own
-    # update_copy call (one call site per entry point); keep the stop and the refresh in step
+    # the batch loop of update_node_batch and sample_update_batch too, around a different
+    # update_copy call in each (alike in shape); keep the stop and the refresh in step
     for r in range(copies.shape[0]):
         c = copies[r]
         status, _ = update_copy(c, chans, liks[r], none, none_l, S, P, W, False)
@@ -508,7 +508,7 @@ def refresh_entropy(marg: np.ndarray, ent: np.ndarray) -> float:
 def _draw(p: np.ndarray, n: int, rng: np.random.Generator) -> int:
     """A state drawn from the unnormalised weights p[:n]."""
     # geoplan.planners._rollout_cluster._draw is the general engine's copy: a shared helper would
-    # cross the engines' modules.  Keep the draw and its rounding rule in step (seeded results).
+    # cross the engines' modules.  Keep the draw and its rounding rule in step.
     tot = 0.0
     for x in range(n):
         tot += p[x]

@@ -17,6 +17,8 @@ from typing import Any
 
 __all__ = ["schema_path", "load_schema", "SCHEMA_ID"]
 
+# The same two readers as geoplan/schema/__init__.py has for the mission schema: each
+# package ships and reads its own file, and a shared helper would save one line each.
 #: The identifier of the schema of format version 1.
 SCHEMA_ID = "https://geoplan.dev/schema/knowledge-1.json"
 
