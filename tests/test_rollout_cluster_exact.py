@@ -185,16 +185,18 @@ def check_twin(m: Mission, b: ClusterBelief, rmap: RoverMap, pose: Pose, budget:
     gain, steps, created = _play(arr, pose, budget, seq, rng_c, horizon)
     flips, journal = _prefix(arr.scratch[_FLIPS]), _prefix(arr.scratch[_JC_IDS])
     c_pos = [(int(x), int(y)) for x, y in arr.inst[2][arr.n_inst:arr.n_inst + created]]
-    assert _differ(_snapshot(b, rmap, arr, plate), before) == [], "the compiled rollout did not restore these"
+    left = _differ(_snapshot(b, rmap, arr, plate), before)
+    assert left == [], f"the compiled rollout did not restore {', '.join(left)}"
     assert not any(arr.scratch[i].any() for i in _FLAGS), "the compiled rollout left journal flags set"
     rng_t = np.random.default_rng(seed)
     twin = twin_rollout(m, b, rmap, pose, budget, seq, rng_t, room=room_of(arr), horizon=horizon)
     # (the twin's trial put copies of the instance rows back: prepare again for the map arrays)
-    assert _differ(_snapshot(b, rmap, RC.prepare(m, b, rmap, spare=spare), plate), before) == [], \
-        "the twin's trials did not restore these"
+    left = _differ(_snapshot(b, rmap, RC.prepare(m, b, rmap, spare=spare), plate), before)
+    assert left == [], f"the twin's trials did not restore {', '.join(left)}"
     # the same play, draw for draw
     assert (float.hex(gain), steps, created) == (float.hex(twin.gain), twin.steps, twin.created), \
-        ((gain, steps, created), (twin.gain, twin.steps, twin.created), twin.stop)
+        (f"compiled: gain {gain!r} ({float.hex(gain)}), {steps} steps, {created} factors; twin: gain {twin.gain!r} "
+         f"({float.hex(twin.gain)}), {twin.steps} steps, {twin.created} factors (stopped: {twin.stop})")
     assert rng_c.bit_generator.state == rng_t.bit_generator.state, "the two drew different amounts of numbers"
     assert flips == twin.flips, "the views searched different sub-cells"
     assert journal == twin.journal, "the rollouts changed different cells (or in another order)"
@@ -282,8 +284,8 @@ def tmp(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 #: (mission, budget of a random rollout from the start, seeds)
 FRESH = [("plant", 18.0, range(8)), ("plant-density", 18.0, range(8)), ("mars", 10.0, range(8)),
-         ("mars-density", 10.0, range(8)), ("remote-sensing", 4.0, range(4)), ("landcover", 10.0, range(20)),
-         ("toy", 14.0, range(30))]
+         ("mars-density", 10.0, range(8)), ("remote-sensing", 4.0, range(4)), ("landcover", 10.0, range(30)),
+         ("toy", 14.0, range(50))]
 
 
 @pytest.mark.parametrize("name,budget,seeds", FRESH, ids=[f[0] for f in FRESH])
@@ -311,8 +313,8 @@ def test_random_rollouts_from_the_start(tmp: Path, name: str, budget: float, see
 
 #: (mission, budget of the random planner's start, budget of the rollouts, seeds)
 MID = [("plant", 14.0, 12.0, range(6)), ("plant-density", 14.0, 12.0, range(6)), ("mars", 12.0, 8.0, range(6)),
-       ("mars-density", 12.0, 8.0, range(6)), ("remote-sensing", 3.0, 3.0, range(3)), ("landcover", 8.0, 8.0, range(12)),
-       ("toy", 8.0, 10.0, range(20))]
+       ("mars-density", 12.0, 8.0, range(6)), ("remote-sensing", 2.0, 3.0, range(3)), ("landcover", 8.0, 8.0, range(12)),
+       ("toy", 8.0, 10.0, range(30))]
 
 
 @pytest.mark.parametrize("name,start,budget,seeds", MID, ids=[f[0] for f in MID])
