@@ -155,7 +155,8 @@ def _created(b: ClusterBelief, n_f0: int, n_e0: int, nf: int, ne: int, lam: np.n
 def _prepare(m: Mission, b: ClusterBelief, rmap: RoverMap, spare: int) -> RC.ClusterRolloutArrays:
     arr = RC.prepare(m, b, rmap, spare=spare)
     assert arr.scratch[_FLIPS].shape == (rmap.searched.size,) and arr.scratch[_JC_IDS].shape == (m.rows * m.cols,) \
-        and arr.scratch[_JC_IDS].dtype == np.int64, "the layout of ClusterRolloutArrays.scratch changed: update _JC_IDS, _FLIPS"
+        and arr.scratch[_JC_IDS].dtype == np.int64 and all(arr.scratch[i].dtype == np.bool_ for i in _FLAGS), \
+        "the layout of ClusterRolloutArrays.scratch changed: update _JC_IDS, _FLIPS, _FLAGS"
     arr.scratch[_JC_IDS][:] = -1
     arr.scratch[_FLIPS][:] = -1
     arr.inst[2][arr.n_inst:] = -1  # rows past the live instances: the compiled rollout writes its new ones here
@@ -293,6 +294,7 @@ def test_random_rollouts_from_the_start(tmp: Path, name: str, budget: float, see
     m = mission(name, tmp)
     b, rmap, pose = _fresh(m, 0)
     assert RC.supported(m, b)
+    assert bool(b.plan.ckern_vars) == (name != "toy")  # kernels between cells, but none in the toy
     twins = [check_twin(m, b, rmap, pose, budget, [], seed) for seed in seeds]
     twins.append(check_created(m, b, rmap, pose, budget, [], 100))
     assert all(t.stop == "budget" for t in twins)
