@@ -54,6 +54,47 @@ _LOG2E = 1.4426950408889634
 _TINY = 1e-280
 
 
+@njit(cache=True, inline="always")
+def _marginal_row(arr: np.ndarray, k: int, v: int, ccard: np.ndarray, out: np.ndarray) -> None:
+    """``out[:ccard[v]]``: the marginal of cluster variable v in the joint row ``arr[k]``.
+
+    Joint states are mixed-radix, the last variable fastest (cluster_plan._decoder), so the
+    states x with cdec[v, x] == a are blocks of ``stride`` consecutive x.  Each sum runs over
+    them in increasing x, as the scatter ``out[cdec[v, x]] += arr[k, x]`` does, so the sums
+    are the same bit for bit; the running sum stays in a register instead of a store and a
+    load per term (the scatter's chain through memory was the slowest loop of a re-send).
+    """
+    stride = 1
+    for u in range(v + 1, ccard.shape[0]):
+        stride *= ccard[u]
+    card = ccard[v]
+    block = stride * card
+    for a in range(card):
+        t = 0.0
+        for hi in range(arr.shape[1] // block):
+            base = hi * block + a * stride
+            for lo in range(stride):
+                t += arr[k, base + lo]
+        out[a] = t
+
+
+@njit(cache=True, inline="always")
+def _marginal_vec(b: np.ndarray, v: int, ccard: np.ndarray, out: np.ndarray) -> None:
+    """:func:`_marginal_row` of a 1-d joint belief ``b``."""
+    stride = 1
+    for u in range(v + 1, ccard.shape[0]):
+        stride *= ccard[u]
+    card = ccard[v]
+    block = stride * card
+    for a in range(card):
+        t = 0.0
+        for hi in range(b.shape[0] // block):
+            base = hi * block + a * stride
+            for lo in range(stride):
+                t += b[base + lo]
+        out[a] = t
+
+
 @njit(cache=True)
 def cluster_entropy(b: np.ndarray, tidx: np.ndarray, cdec: np.ndarray, ccard: np.ndarray, tmp: np.ndarray) -> float:
     """Sum over the targets of the entropy (bits) of their marginals in joint belief ``b``."""
@@ -61,10 +102,7 @@ def cluster_entropy(b: np.ndarray, tidx: np.ndarray, cdec: np.ndarray, ccard: np
     for t in range(tidx.shape[0]):
         v = tidx[t]
         k = ccard[v]
-        for s in range(k):
-            tmp[s] = 0.0
-        for x in range(b.shape[0]):
-            tmp[cdec[v, x]] += b[x]
+        _marginal_vec(b, v, ccard, tmp)
         for s in range(k):
             if tmp[s] > 0.0:
                 h -= tmp[s] * np.log(tmp[s])
@@ -154,7 +192,7 @@ def _cavity_host(f: int, h: int, logloc: np.ndarray, head: np.ndarray, enext: np
 @njit(cache=True)
 def _cavity_parent(f: int, s: int, k: int, p: int, kp: int, logloc: np.ndarray, head: np.ndarray, enext: np.ndarray,
                    ef: np.ndarray, eslot: np.ndarray, mh: np.ndarray, mw: np.ndarray, fp: np.ndarray,
-                   cdec: np.ndarray, bel: np.ndarray, full: np.ndarray, q: np.ndarray) -> None:
+                   cdec: np.ndarray, ccard: np.ndarray, bel: np.ndarray, full: np.ndarray, q: np.ndarray) -> None:
     """q[:kp]: cavity of window cell k on the parent P (k's belief without message (f, s))."""
     kc = full.shape[0]
     for a in range(kp):
@@ -164,8 +202,7 @@ def _cavity_parent(f: int, s: int, k: int, p: int, kp: int, logloc: np.ndarray, 
         if mw[f, s, a] < _TINY:
             safe = False
     if safe:
-        for x in range(kc):
-            q[cdec[p, x]] += bel[k, x]
+        _marginal_row(bel, k, p, ccard, q)
         for a in range(kp):
             q[a] /= mw[f, s, a]
     else:
@@ -213,8 +250,8 @@ def _window_sums(kid: int, h: int, kc: int, kp: int, f: int, win_idx: np.ndarray
 def update_factor(f: int, damping: float, fh: np.ndarray, fk: np.ndarray, fp: np.ndarray, fkp: np.ndarray,
                   G: np.ndarray, mh: np.ndarray, mw: np.ndarray, win_idx: np.ndarray, win_w: np.ndarray,
                   logloc: np.ndarray, head: np.ndarray, enext: np.ndarray, ef: np.ndarray, eslot: np.ndarray,
-                  cdec: np.ndarray, bel: np.ndarray, cav: np.ndarray, full: np.ndarray, q: np.ndarray, E: np.ndarray,
-                  newh: np.ndarray, neww: np.ndarray, changes: np.ndarray) -> int:
+                  cdec: np.ndarray, ccard: np.ndarray, bel: np.ndarray, cav: np.ndarray, full: np.ndarray,
+                  q: np.ndarray, E: np.ndarray, newh: np.ndarray, neww: np.ndarray, changes: np.ndarray) -> int:
     """Recompute factor f's messages against the current cavities and store them.
 
     ``changes[0]`` receives the largest change of the host message and ``changes[1 + j]``
@@ -239,7 +276,7 @@ def update_factor(f: int, damping: float, fh: np.ndarray, fk: np.ndarray, fp: np
         k = win_idx[kid, h, j]
         if k < 0 or k == h:
             continue
-        _cavity_parent(f, j, k, p, kp, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, full, q)
+        _cavity_parent(f, j, k, p, kp, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, ccard, bel, full, q)
         for a in range(kp):
             E[j, a] = q[a]
     # sum_j w_j E_j(x) = sum_a Q(a) G(x, a) with Q = sum_j w_j q_j: kp products per window
@@ -330,7 +367,7 @@ def propagate(queue: np.ndarray, n_queue: int, inq: np.ndarray, max_updates: int
         count -= 1
         inq[f] = 0
         status = update_factor(f, damping, fh, fk, fp, fkp, G, mh, mw, win_idx, win_w, logloc, head, enext, ef,
-                               eslot, cdec, bel, cav, full, q, E, newh, neww, changes)
+                               eslot, cdec, ccard, bel, cav, full, q, E, newh, neww, changes)
         updates += 1
         if status != OK:
             return IMPOSSIBLE, updates, f
@@ -561,8 +598,7 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
                 if mw[f, j, a] < _TINY:
                     safe = False
             if safe:
-                for x in range(kc):
-                    q[cdec[p, x]] += bel[k, x]
+                _marginal_row(bel, k, p, ccard, q)  # q[cdec[p, x]] += bel[k, x], bit for bit
                 for a in range(kp):
                     q[a] /= mw[f, j, a]
             else:
