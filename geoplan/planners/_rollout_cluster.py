@@ -944,8 +944,9 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                             bel[hst, xx] *= mh[f, xx] / iold[xx]
                             tot += bel[hst, xx]
                     if safe and tot > 1e-250 and np.isfinite(tot):
+                        inv = 1.0 / tot  # as CK.local_update: one division, then kc products
                         for xx in range(kc):
-                            bel[hst, xx] /= tot
+                            bel[hst, xx] *= inv
                     else:
                         status = CK.recompute(hst, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx,
                                               ccard, tmp1, skc3)

@@ -720,8 +720,9 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
                         bel[k, x] *= q[cdec[p, x]]
                         tot += bel[k, x]
             if safe and tot > 1e-250 and np.isfinite(tot):
+                inv = 1.0 / tot  # one division, then kc products
                 for x in range(kc):
-                    bel[k, x] /= tot
+                    bel[k, x] *= inv
                 if not jon:  # with the journal on the caller takes the entropies at the end
                     ent[k] = cluster_entropy(bel[k], tidx, cdec, ccard, tmp1)
             else:
