@@ -272,6 +272,8 @@ def rollout(seq: np.ndarray | list[int], x: int, y: int, h: int, budget: float, 
 
 @njit(cache=True, inline="always")
 def _draw(p: np.ndarray, n: int, rng: np.random.Generator) -> int:
+    """An index drawn with weights p[:n] (kernels._draw again: one shared helper would make the
+    general engine's rollout import the tree engine's kernels)."""
     tot = 0.0
     for i in range(n):
         tot += p[i]
@@ -292,7 +294,9 @@ def _add_factor(host: int, kid: int, par: int, kp: int, Gsrc: np.ndarray, n_f: i
                 fk: np.ndarray, fp: np.ndarray, fkp: np.ndarray, G: np.ndarray, mh: np.ndarray, mw: np.ndarray,
                 inq: np.ndarray, head: np.ndarray, enext: np.ndarray, ef: np.ndarray, eslot: np.ndarray,
                 win_idx: np.ndarray) -> int:
-    """A new factor (host, window kid, parent par) with table Gsrc (Kc, kp); returns n_e after."""
+    """A new factor (host, window kid, parent par) with table Gsrc (Kc, kp); returns n_e after.
+
+    The edge pushes are kernels.index_copies' linked-list push again, on this engine's arrays."""
     kc = G.shape[1]
     fh[n_f] = host
     fk[n_f] = kid
@@ -518,6 +522,9 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
         elif horizon >= 0 and k - seq.shape[0] >= horizon:
             break
         else:
+            # the action mask, footprint, instances in view and undo below stand again in
+            # _rollout._play on the tree engine's arrays: written out in each (split into
+            # helpers, MCTS ran about a fifth slower, _rollout's docstring); keep them in step
             n_av = 0
             for b in range(turn.shape[0]):
                 if acost[b] > budget + 1e-12:
@@ -558,6 +565,8 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
             ux /= nrm
             uy /= nrm
             vx, vy = -uy, ux
+            # the footprint rectangle, as in _rollout._play and _coverage._view (geoplan.footprint's
+            # eps); tests/test_rollout_cluster_exact.py checks the sub-cells it searches
             a0, a1, hw = off, off + along, across / 2.0
             xs0 = cx + a0 * ux - hw * vx
             xs1 = cx + a1 * ux - hw * vx
@@ -797,6 +806,7 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                     if term[xx] != term[0]:
                         flat = False
                 if not flat and mx > -np.inf:
+                    # (journal + fold + rebuild as for a cell reading above, written out twice)
                     CK.journal_cell(ci, logloc, bel, ent, head, jr, counts)
                     for xx in range(kc):
                         logloc[ci, xx] += term[xx] - mx
@@ -916,7 +926,7 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                             icav[xx] /= tot
                 for xx in range(kc):
                     inew[xx] = wh * G[f, xx, 0]
-                C = 0.0
+                C = 0.0  # (CK.local_update's host re-send, written out: see above)
                 for xx in range(kc):
                     C += icav[xx] * inew[xx]
                 if not (C > 0.0) or not np.isfinite(C):

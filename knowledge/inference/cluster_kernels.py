@@ -254,6 +254,10 @@ def update_factor(f: int, damping: float, fh: np.ndarray, fk: np.ndarray, fp: np
                   q: np.ndarray, E: np.ndarray, newh: np.ndarray, neww: np.ndarray, changes: np.ndarray) -> int:
     """Recompute factor f's messages against the current cavities and store them.
 
+    :func:`local_update` restates this body on purpose (duplicate kept: a call per re-send cost
+    about 40% of a rollout in reference counts, docs/mcts.md); an edit here goes there too, and
+    tests/test_rollout_cluster_exact.py compares the rollout's inline copy with local_update.
+
     ``changes[0]`` receives the largest change of the host message and ``changes[1 + j]``
     that of window position j (0 where j is not a neighbour).  Returns IMPOSSIBLE when the
     factor's evidence has probability zero given its cavities (nothing is stored then).
@@ -387,7 +391,7 @@ def propagate(queue: np.ndarray, n_queue: int, inq: np.ndarray, max_updates: int
             st = recompute(k, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, bel, ent, tidx, ccard, tmp2, out)
             if st != OK:
                 return IMPOSSIBLE, updates, f
-            e = head[k]
+            e = head[k]  # the queue push: kernels.sweep_local pushes unit copies alike (see below)
             while e >= 0:
                 g = ef[e]
                 if g != f and inq[g] == 0:
