@@ -366,8 +366,13 @@ def _instance_posterior(f: int, lrow: int, logloc: np.ndarray, bel: np.ndarray, 
     direct = tot > 0.0
     if not direct:
         tot = CK._product(hst, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, cav)
-    for x in range(kc):
-        cav[x] /= tot
+    if tot > 1e-300:  # as CK._cavity_host
+        inv = 1.0 / tot
+        for x in range(kc):
+            cav[x] *= inv
+    else:
+        for x in range(kc):
+            cav[x] /= tot
     for i in range(ki):
         post[i] = 0.0
     if par < 0:
@@ -921,7 +926,11 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                             tot += icav[xx]
                     else:
                         tot = CK._product(hst, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, icav)
-                    if tot > 0.0:
+                    if tot > 1e-300:  # as CK.local_update
+                        inv = 1.0 / tot
+                        for xx in range(kc):
+                            icav[xx] *= inv
+                    elif tot > 0.0:
                         for xx in range(kc):
                             icav[xx] /= tot
                 for xx in range(kc):
@@ -936,8 +945,9 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                 for xx in range(kc):
                     tot += inew[xx]
                 d = 0.0
+                inv = 1.0 / tot if tot > 1e-300 else 0.0  # as CK.local_update
                 for xx in range(kc):
-                    v = inew[xx] / tot
+                    v = inew[xx] * inv if inv > 0.0 else inew[xx] / tot
                     if abs(v - mh[f, xx]) > d:
                         d = abs(v - mh[f, xx])
                     mh[f, xx] = v

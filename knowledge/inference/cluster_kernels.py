@@ -160,8 +160,13 @@ def recompute(c: int, logloc: np.ndarray, head: np.ndarray, enext: np.ndarray, e
     tot = _product(c, -1, -2, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, out)
     if not (tot > 0.0) or not np.isfinite(tot):
         return IMPOSSIBLE
-    for x in range(out.shape[0]):
-        bel[c, x] = out[x] / tot
+    if tot > 1e-300:  # one division, then products (as every kc-long normalisation here)
+        inv = 1.0 / tot
+        for x in range(out.shape[0]):
+            bel[c, x] = out[x] * inv
+    else:
+        for x in range(out.shape[0]):
+            bel[c, x] = out[x] / tot
     ent[c] = cluster_entropy(bel[c], tidx, cdec, ccard, tmp)
     return OK
 
@@ -184,7 +189,11 @@ def _cavity_host(f: int, h: int, logloc: np.ndarray, head: np.ndarray, enext: np
             tot += out[x]
     else:
         tot = _product(h, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, out)
-    if tot > 0.0:
+    if tot > 1e-300:
+        inv = 1.0 / tot
+        for x in range(kc):
+            out[x] *= inv
+    elif tot > 0.0:
         for x in range(kc):
             out[x] /= tot
 
@@ -329,8 +338,9 @@ def update_factor(f: int, damping: float, fh: np.ndarray, fk: np.ndarray, fp: np
     for x in range(kc):
         tot += newh[x]
     d = 0.0
+    inv = 1.0 / tot if tot > 1e-300 else 0.0
     for x in range(kc):
-        v = newh[x] / tot
+        v = newh[x] * inv if inv > 0.0 else newh[x] / tot
         if damping > 0.0:
             v = (1.0 - damping) * v + damping * mh[f, x]
         if abs(v - mh[f, x]) > d:
@@ -580,7 +590,11 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
                 tot += cav[x]
         else:
             tot = _product(h, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, cav)
-        if tot > 0.0:
+        if tot > 1e-300:  # as _cavity_host
+            inv = 1.0 / tot
+            for x in range(kc):
+                cav[x] *= inv
+        elif tot > 0.0:
             for x in range(kc):
                 cav[x] /= tot
         # w_h G(x, p(x)) and the E_j
@@ -674,8 +688,9 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
         for x in range(kc):
             tot += newh[x]
         d = 0.0
+        inv = 1.0 / tot if tot > 1e-300 else 0.0  # as update_factor
         for x in range(kc):
-            v = newh[x] / tot
+            v = newh[x] * inv if inv > 0.0 else newh[x] / tot
             if abs(v - mh[f, x]) > d:
                 d = abs(v - mh[f, x])
             mh[f, x] = v
