@@ -22,6 +22,7 @@ from knowledge.inference import (Belief, BPResult, ClusterBelief, CompiledCluste
                                  PlannerBelief)
 from knowledge.inference import belief as belief_module
 from knowledge.inference import cluster as cluster_module
+from knowledge.inference.tree_arrays import PlanArrays, ScratchArrays, StateArrays
 
 ROOT = Path(__file__).resolve().parents[1]
 #: where the planners and sensors live: what they use of a belief is the interface
@@ -119,15 +120,18 @@ def test_tree_accessors_show_the_state(mars: knowledge.KnowledgeModel) -> None:
     with pytest.raises(TypeError):
         units[(0, (0, 0))] = 5  # type: ignore[index]  # read only
     S, P, W = b.kernel_arrays()
-    assert S[2] is b.lam and S[7] is b.marg and W is b._W
-    assert len(P) == len(b.plan.arrays) and all(x is y for x, y in zip(P, b.plan.arrays))
+    # named tuples whose every field is the belief's (or the plan's) array of that name
+    assert isinstance(S, StateArrays) and isinstance(P, PlanArrays) and isinstance(W, ScratchArrays)
+    assert all(getattr(S, f) is getattr(b, f) for f in StateArrays._fields)
+    assert all(getattr(P, f) is getattr(b.plan, f) for f in PlanArrays._fields)
+    assert W is b._W and W.buf is b._buf and W.states is b._states and W.liks.shape[1] == b.plan.kmax
     handle = b.instance_handles("rock", [((2, 0), rock)])
     assert b.copy_type[handle[0]] in b.plan.types_on("rock") and b.copy_cell[handle[0]] == 6
     assert b.instance_copies[("rock", (2, 0))][rock][0] == handle[0] and ("rock", (0, 0)) not in b.instance_copies
     with pytest.raises(TypeError):
         b.instance_copies[("rock", (0, 0))] = [[1]]  # type: ignore[index]  # read only
     b.reserve(500)
-    assert len(b.lam) >= 500 and b.kernel_arrays()[0][2] is b.lam  # fresh tuples after growing
+    assert len(b.lam) >= 500 and b.kernel_arrays()[0].lam is b.lam  # fresh tuples after growing
 
 
 def test_cluster_accessors_show_the_state(mars: knowledge.KnowledgeModel) -> None:

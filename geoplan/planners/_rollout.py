@@ -18,8 +18,9 @@ One call plays the given actions and then random ones until the budget is spent,
 every reading from the belief as updated by the readings before it (docs/model.md section 12),
 as :func:`geoplan.planners.mcts.rollout_reward` does in Python (a density given the target
 makes each cell's count of new instances evidence, folded in as :meth:`Belief.survey` does),
-and undoes every change before returning.  The belief's arrays travel as the kernels' tuples ``S, P, W``
-(:mod:`knowledge.inference.kernels`, from ``Belief.kernel_arrays()``); the rest are plain arrays
+and undoes every change before returning.  The belief's arrays travel as the kernels' named tuples
+``S, P, W`` (:mod:`knowledge.inference.tree_arrays`, from ``Belief.kernel_arrays()``), read by
+field name; the rest are plain arrays
 prepared by :class:`RolloutArrays`.  What the rollout reads of the belief is
 :class:`knowledge.inference.interface.CompiledTreeBelief`.
 """
@@ -34,6 +35,7 @@ import numpy as np
 
 from knowledge._jit import njit
 from knowledge.inference import kernels as K
+from knowledge.inference.tree_arrays import PlanArrays, ScratchArrays, StateArrays
 from knowledge.language import CELL
 
 from ..mission import Mission
@@ -195,7 +197,7 @@ def prepare(mission: Mission, belief: CompiledTreeBelief, rmap: RoverMap, spare:
 
 
 def rollout(seq: np.ndarray | list[int], x: _Int, y: _Int, h: _Int, budget: _Float, rng: np.random.Generator,
-            S: tuple[Any, ...], P: tuple[Any, ...], W: tuple[Any, ...], n_copies: _Int, searched: np.ndarray,
+            S: StateArrays, P: PlanArrays, W: ScratchArrays, n_copies: _Int, searched: np.ndarray,
             geometry: tuple[Any, ...], actions: tuple[Any, ...], sensors: tuple[Any, ...], density: tuple[Any, ...],
             inst: tuple[Any, ...], n_inst: _Int, cell_unit: np.ndarray, scratch: tuple[Any, ...],
             horizon: _Int = -1) -> tuple[float, int, int]:
@@ -213,13 +215,14 @@ def rollout(seq: np.ndarray | list[int], x: _Int, y: _Int, h: _Int, budget: _Flo
 
 
 @njit(cache=True)
-def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random.Generator, S: tuple[Any, ...],
-          P: tuple[Any, ...], W: tuple[Any, ...], n_copies: int, searched: np.ndarray, geometry: tuple[Any, ...],
+def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random.Generator, S: StateArrays,
+          P: PlanArrays, W: ScratchArrays, n_copies: int, searched: np.ndarray, geometry: tuple[Any, ...],
           actions: tuple[Any, ...], sensors: tuple[Any, ...], density: tuple[Any, ...], inst: tuple[Any, ...],
           n_inst: int, cell_unit: np.ndarray, scratch: tuple[Any, ...], horizon: int) -> tuple[float, int, int]:
     """The compiled :func:`rollout` (all arguments given, with fixed types)."""
-    copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
-    prior = P[0]
+    copy_type, copy_cell, lam, msg, gst = S.copy_type, S.copy_cell, S.lam, S.msg, S.gst
+    ev, zc, marg, ent = S.ev, S.zc, S.marg, S.ent
+    prior = P.prior
     rows, cols, sub, obstacles = geometry
     turn, adv, sens = actions
     kind, cost, fp, utype, chans, nch, lkind = sensors
@@ -253,7 +256,7 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
     root_node = np.zeros(1, dtype=np.int64)  # a bare reading reads the unit's root
     no_track = n_cells < 0  # False, typed as a plain bool
     pend = np.empty(nxt.shape[0], dtype=np.int64)  # copies a view reads, in order
-    liks = W[8]
+    liks = W.liks
     out = np.zeros(chans.shape[1], dtype=np.int64)
     newc = np.zeros(n_cells, dtype=np.int64)   # by touched-cell slot: new sub-cells in view
     kc = np.zeros(n_cells, dtype=np.int64)     # by slot: new instances they hold
@@ -334,7 +337,7 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                 for v in range(liks.shape[1]):
                     liks[0, v] = 0.0
                 liks[0, root] = 1.0
-                _save(c, copy_type, copy_cell, P[3], P[10], dirty, ev, zc, marg, ev0, zc0, marg0)
+                _save(c, copy_type, copy_cell, P.type_kernel, P.win_idx, dirty, ev, zc, marg, ev0, zc0, marg0)
                 # the compiled update_one (with the signature Belief.update compiles) rather
                 # than an inlined update_copy: one less copy of the update to compile
                 K.update_one(c, none, none_l, root_node, liks[:1], S, P, W, no_track)
@@ -472,7 +475,7 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                     _copy_row(msg, t_msg, c, n_t)
                     _copy_row(gst, t_gst, c, n_t)
                     n_t += 1
-                _save(c, copy_type, copy_cell, P[3], P[10], dirty, ev, zc, marg, ev0, zc0, marg0)
+                _save(c, copy_type, copy_cell, P.type_kernel, P.win_idx, dirty, ev, zc, marg, ev0, zc0, marg0)
                 K.sample_update_copy(c, chans[s, :nch[s]], out, rng, S, P, W)
             if phase < 0:
                 # how many new instances each cell's new sub-cells hold

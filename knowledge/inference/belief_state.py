@@ -17,9 +17,9 @@ The state (docs/model.md section 8):
   (``_cell_units``), the surveys so far and their factor on the target, detections that may
   be clutter.
 
-The compiled kernels (:mod:`knowledge.inference.kernels`) take these arrays as the tuples
-``S`` (state), ``P`` (the plan's arrays) and ``W`` (scratch); :meth:`TreeState.kernel_arrays`
-hands them out.
+The compiled kernels (:mod:`knowledge.inference.kernels`) take these arrays as the named tuples
+``S`` (state), ``P`` (the plan's arrays) and ``W`` (scratch) of :mod:`.tree_arrays`;
+:meth:`TreeState.kernel_arrays` hands them out.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from . import kernels as _kernels
 from .grid import GridViews
 from .interface import Cell, Reading
 from .plan import OnlinePlan, compile_plan
+from .tree_arrays import PlanArrays, ScratchArrays, StateArrays
 
 if TYPE_CHECKING:  # pragma: no cover
     from .belief_journal import _Journal
@@ -103,8 +104,9 @@ class TreeState(GridViews):
         self._g = np.zeros(k)
         self._tmp = np.zeros(k)
         self._states = np.zeros(p.nmax, dtype=np.int64)
-        self._W = (self._buf, self._cav, self._mu, self._expect, self._norm, self._saved, self._g, self._states,
-                   np.zeros((max(len(p.chan_names), 1), kmax)))
+        self._W = ScratchArrays(buf=self._buf, cav=self._cav, mu=self._mu, expect=self._expect, norm=self._norm,
+                                saved=self._saved, g=self._g, states=self._states,
+                                liks=np.zeros((max(len(p.chan_names), 1), kmax)))
 
     def _touch_copy(self, c: int) -> None:
         j = self._journal
@@ -150,10 +152,11 @@ class TreeState(GridViews):
         """The copy of each cell-plate unit made so far, by (unit type, cell) (a read-only view)."""
         return MappingProxyType(self._cell_units)
 
-    def kernel_arrays(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
-        """The tuples ``(S, P, W)`` the compiled kernels and rollouts take: the state arrays,
-        the plan's arrays and the scratch buffers, as they are now (call again after
-        :meth:`reserve`, which may replace the state arrays)."""
+    def kernel_arrays(self) -> tuple[StateArrays, PlanArrays, ScratchArrays]:
+        """The named tuples ``(S, P, W)`` the compiled kernels and rollouts take
+        (:mod:`knowledge.inference.tree_arrays`): the state arrays, the plan's arrays and the
+        scratch buffers, as they are now (call again after :meth:`reserve`, which may replace
+        the state arrays)."""
         return self._S(), self.plan.arrays, self._W
 
     # -- structure -----------------------------------------------------------------------
@@ -228,12 +231,13 @@ class TreeState(GridViews):
             out[: v.card] = arr / arr.max()
         return out
 
-    def _kernel_args(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...], tuple[np.ndarray, ...], bool]:
+    def _kernel_args(self) -> tuple[StateArrays, PlanArrays, ScratchArrays, bool]:
         """(S, P, W, track): the state, plan and scratch tuples of :mod:`kernels`, tracking entropy."""
         return self._S(), self.plan.arrays, self._W, True
 
-    def _S(self) -> tuple[np.ndarray, ...]:
-        return (self.copy_type, self.copy_cell, self.lam, self.msg, self.gst, self.ev, self.zc, self.marg, self.ent)
+    def _S(self) -> StateArrays:
+        return StateArrays(copy_type=self.copy_type, copy_cell=self.copy_cell, lam=self.lam, msg=self.msg,
+                           gst=self.gst, ev=self.ev, zc=self.zc, marg=self.marg, ent=self.ent)
 
     def _impossible(self, readings: Mapping[str, Reading], instance: int | None, cell: Cell,
                     c: int | None = None) -> None:

@@ -27,6 +27,7 @@ import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..language import KnowledgeModel
+    from .tree_arrays import PlanArrays, ScratchArrays, StateArrays
 
 __all__ = ["Reading", "Cell", "BPResult", "PlannerBelief", "CompiledTreeBelief", "CompiledClusterBelief"]
 
@@ -163,8 +164,9 @@ class CompiledTreeBelief(PlannerBelief, Protocol):
     def reserve(self, capacity: int) -> None:
         """Room for ``capacity`` unit copies without reallocating."""
 
-    def kernel_arrays(self) -> tuple[tuple[Any, ...], tuple[Any, ...], tuple[Any, ...]]:
-        """The compiled kernels' tuples ``(S, P, W)``: state, plan and scratch."""
+    def kernel_arrays(self) -> tuple[StateArrays, PlanArrays, ScratchArrays]:
+        """The compiled kernels' named tuples ``(S, P, W)``: state, plan and scratch
+        (:mod:`knowledge.inference.tree_arrays`)."""
 
 
 @runtime_checkable

@@ -1,16 +1,17 @@
 """Compiled message rules of the online engine (numba, ``cache=True``; compiled on first use).
 
 Why one module over 400 lines: its functions are one family of ``inline="always"`` helpers
-and the sweeps and updates built from them, all on the same three tuples of arrays; a helper
+and the sweeps and updates built from them, all on the same three named tuples of arrays; a helper
 inlined from another module would tie two cache keys together for no seam in the code, and
 a non-inlined call pays a reference count up and down per array argument.
 
 Every function works on plain arrays so that planners can call them from their own compiled
-loops.  The arrays travel in three tuples: the belief's state
-``S = (copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent)``, the plan's arrays
-``P = (prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node,
-chan_card, chan_cpt, win_idx, win_w)`` and scratch ``W = (buf, cav, mu, expect, norm, saved, g,
-states, liks)``.  Shapes (see :class:`~knowledge.inference.plan.OnlinePlan` and
+loops.  The arrays travel in three named tuples (:mod:`knowledge.inference.tree_arrays`), read
+by field name: the belief's state ``S`` (:class:`StateArrays`: copy_type, copy_cell, lam, msg,
+gst, ev, zc, marg, ent), the plan's arrays ``P`` (:class:`PlanArrays`: prior, type_first,
+type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, chan_cpt,
+win_idx, win_w) and scratch ``W`` (:class:`ScratchArrays`: buf, cav, mu, expect, norm, saved,
+g, states, liks).  Shapes (see :class:`~knowledge.inference.plan.OnlinePlan` and
 :class:`~knowledge.inference.belief.Belief`):
 
 - ``ev[i, l]``, ``zc[i, l]``: the target's evidence in cell i, as the product of the
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 from .._jit import njit
+from .tree_arrays import PlanArrays, ScratchArrays, StateArrays
 
 __all__ = [
     "OK", "IMPOSSIBLE", "entropy_bits", "unit_likelihood", "adf_message", "update_copy",
@@ -260,7 +262,7 @@ def _apply(c: int, cell: int, kern: int, nw: int, win_idx: np.ndarray, msg: np.n
 
 @njit(cache=True, inline="always")
 def update_copy(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndarray, node_liks: np.ndarray,
-                S: tuple[np.ndarray, ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...],
+                S: StateArrays, P: PlanArrays, W: ScratchArrays,
                 track: bool) -> tuple[int, float]:
     """Fold readings into unit copy c and update the targets in its window.
 
@@ -272,10 +274,14 @@ def update_copy(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndar
     nothing changes.  Without ``track`` the cached entropies of the window go stale: call
     :func:`refresh_entropy` before reading them.
     """
-    copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
-    prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, \
-        chan_cpt, win_idx, win_w = P
-    buf, cav, mu, expect, norm, saved, g, states, scratch = W
+    copy_type, copy_cell, lam, msg = S.copy_type, S.copy_cell, S.lam, S.msg
+    gst, ev, zc, marg = S.gst, S.ev, S.zc, S.marg
+    ent = S.ent
+    prior, type_first, type_size, type_kernel = P.prior, P.type_first, P.type_size, P.type_kernel
+    node_parent, node_card, node_cpt, chan_node = P.node_parent, P.node_card, P.node_cpt, P.chan_node
+    chan_card, chan_cpt, win_idx, win_w = P.chan_card, P.chan_cpt, P.win_idx, P.win_w
+    buf, cav, mu, expect = W.buf, W.cav, W.mu, W.expect
+    norm, saved, g = W.norm, W.saved, W.g
     t = copy_type[c]
     f = type_first[t]
     n = type_size[t]
@@ -350,15 +356,15 @@ def update_copy(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndar
 
 @njit(cache=True)
 def update_one(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndarray, node_liks: np.ndarray,
-               S: tuple[np.ndarray, ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...],
+               S: StateArrays, P: PlanArrays, W: ScratchArrays,
                track: bool) -> tuple[int, float]:
     """:func:`update_copy` as a compiled function of its own (for callers outside compiled code)."""
     return update_copy(c, chans, liks, node_local, node_liks, S, P, W, track)
 
 
 @njit(cache=True)
-def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, S: tuple[np.ndarray, ...],
-                 P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...], track: bool) -> tuple[int, float]:
+def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, S: StateArrays,
+                 P: PlanArrays, W: ScratchArrays, track: bool) -> tuple[int, float]:
     """Fold ``liks[r]`` (one reading per channel in ``chans``) into copy ``copies[r]`` for each r,
     in order.  Returns (number folded in, total entropy change); stops at the first impossible one.
 
@@ -366,7 +372,7 @@ def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, S: tup
     """
     none = np.zeros(0, dtype=np.int64)
     none_l = np.zeros((0, liks.shape[2]))
-    marg, ent = S[7], S[8]
+    marg, ent = S.marg, S.ent
     dirty = np.zeros(marg.shape[0], dtype=np.bool_)
     done = copies.shape[0]
     for r in range(copies.shape[0]):
@@ -375,7 +381,7 @@ def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, S: tup
         if status != OK:
             done = r
             break
-        _mark_window(c, S[0], S[1], P[3], P[10], dirty)
+        _mark_window(c, S.copy_type, S.copy_cell, P.type_kernel, P.win_idx, dirty)
     return done, (_refresh_dirty(dirty, marg, ent) if track else 0.0)
 
 
@@ -404,13 +410,13 @@ def _refresh_dirty(dirty: np.ndarray, marg: np.ndarray, ent: np.ndarray) -> floa
 
 
 @njit(cache=True)
-def update_node_batch(copies: np.ndarray, node: int, liks: np.ndarray, S: tuple[np.ndarray, ...], P: tuple[np.ndarray,
-                      ...], W: tuple[np.ndarray, ...], track: bool) -> tuple[int, float]:
+def update_node_batch(copies: np.ndarray, node: int, liks: np.ndarray, S: StateArrays, P: PlanArrays,
+                      W: ScratchArrays, track: bool) -> tuple[int, float]:
     """Like :func:`update_batch` for likelihoods on unit node ``node`` (e.g. bare readings)."""
     none = np.zeros(0, dtype=np.int64)
     none_l = np.zeros((0, liks.shape[1]))
     nodes = np.full(1, node, dtype=np.int64)
-    marg, ent = S[7], S[8]
+    marg, ent = S.marg, S.ent
     dirty = np.zeros(marg.shape[0], dtype=np.bool_)
     done = copies.shape[0]
     for r in range(copies.shape[0]):
@@ -419,7 +425,7 @@ def update_node_batch(copies: np.ndarray, node: int, liks: np.ndarray, S: tuple[
         if status != OK:
             done = r
             break
-        _mark_window(c, S[0], S[1], P[3], P[10], dirty)
+        _mark_window(c, S.copy_type, S.copy_cell, P.type_kernel, P.win_idx, dirty)
     return done, (_refresh_dirty(dirty, marg, ent) if track else 0.0)
 
 
@@ -465,14 +471,13 @@ def update_core(i: int, lik: np.ndarray, old: np.ndarray, ev: np.ndarray, zc: np
 
 
 @njit(cache=True)
-def sweep(n_copies: int, damping: float, S: tuple[np.ndarray, ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray,
-          ...]) -> tuple[int, float]:
+def sweep(n_copies: int, damping: float, S: StateArrays, P: PlanArrays, W: ScratchArrays) -> tuple[int, float]:
     """One loopy-BP sweep: every copy re-sends its mixture messages against the current
     cavities (damped).  Returns (status, largest message change)."""
-    copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
-    prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, \
-        chan_cpt, win_idx, win_w = P
-    buf, cav, mu, expect, norm, saved, g, states, scratch = W
+    copy_type, copy_cell, msg, gst = S.copy_type, S.copy_cell, S.msg, S.gst
+    ev, zc, marg, ent = S.ev, S.zc, S.marg, S.ent
+    prior, type_kernel, win_idx, win_w = P.prior, P.type_kernel, P.win_idx, P.win_w
+    cav, mu, expect, norm = W.cav, W.mu, W.expect, W.norm
     change = 0.0
     for c in range(n_copies):
         t = copy_type[c]
@@ -516,8 +521,8 @@ def _draw(p: np.ndarray, n: int, rng: np.random.Generator) -> int:
 
 
 @njit(cache=True, inline="always")
-def sample_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: tuple[np.ndarray, ...],
-                P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...]) -> int:
+def sample_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: StateArrays,
+                P: PlanArrays, W: ScratchArrays) -> int:
     """Draw one reading of each channel in ``chans`` of copy c from the belief's predictive.
 
     The unit's root is drawn from
@@ -526,10 +531,13 @@ def sample_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Gener
     ``out[r]`` receives the reading of ``chans[r]``.  Returns the state of the root.  The
     belief does not change.
     """
-    copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
-    prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, \
-        chan_cpt, win_idx, win_w = P
-    buf, cav, mu, expect, norm, saved, g, states, liks = W
+    copy_type, copy_cell, lam, msg = S.copy_type, S.copy_cell, S.lam, S.msg
+    ev, zc = S.ev, S.zc
+    prior, type_first, type_size, type_kernel = P.prior, P.type_first, P.type_size, P.type_kernel
+    node_parent, node_card, node_cpt, chan_node = P.node_parent, P.node_card, P.node_cpt, P.chan_node
+    chan_card, chan_cpt, win_idx, win_w = P.chan_card, P.chan_cpt, P.win_idx, P.win_w
+    buf, cav, g, states = W.buf, W.cav, W.g, W.states
+    liks = W.liks
     t = copy_type[c]
     f = type_first[t]
     n = type_size[t]
@@ -569,14 +577,18 @@ def sample_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Gener
 
 
 @njit(cache=True, inline="always")
-def sample_update_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: tuple[np.ndarray,
-                       ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...]) -> int:
+def sample_update_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: StateArrays,
+                       P: PlanArrays, W: ScratchArrays) -> int:
     """:func:`sample_copy` then :func:`update_copy` of the readings drawn, with the window's
     cavities computed once for both (the planners' rollouts).  Returns the status."""
-    copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
-    prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, \
-        chan_cpt, win_idx, win_w = P
-    buf, cav, mu, expect, norm, saved, g, states, liks = W
+    copy_type, copy_cell, lam, msg = S.copy_type, S.copy_cell, S.lam, S.msg
+    gst, ev, zc, marg = S.gst, S.ev, S.zc, S.marg
+    ent = S.ent
+    prior, type_first, type_size, type_kernel = P.prior, P.type_first, P.type_size, P.type_kernel
+    node_parent, node_card, node_cpt, chan_node = P.node_parent, P.node_card, P.node_cpt, P.chan_node
+    chan_card, chan_cpt, win_idx, win_w = P.chan_card, P.chan_cpt, P.win_idx, P.win_w
+    buf, cav, mu, expect = W.buf, W.cav, W.mu, W.expect
+    norm, g, states, liks = W.norm, W.g, W.states, W.liks
     t = copy_type[c]
     f = type_first[t]
     n = type_size[t]
@@ -649,24 +661,24 @@ def sample_update_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.rando
 
 
 @njit(cache=True)
-def sample_one(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: tuple[np.ndarray, ...],
-               P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...]) -> int:
+def sample_one(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: StateArrays,
+               P: PlanArrays, W: ScratchArrays) -> int:
     """:func:`sample_copy` as a compiled function of its own (for callers outside compiled code)."""
     return sample_copy(c, chans, out, rng, S, P, W)
 
 
 @njit(cache=True)
 def sample_update_batch(copies: np.ndarray, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator,
-                        S: tuple[np.ndarray, ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...],
+                        S: StateArrays, P: PlanArrays, W: ScratchArrays,
                         track: bool) -> tuple[int, float]:
     """For each copy in turn: draw its readings of ``chans`` from the current belief
     (:func:`sample_copy`), then fold them in (:func:`update_copy`), so that each draw sees the
     readings before it (docs/model.md section 12).  ``out[r, k]`` receives the readings.
     Returns (number done, total entropy change)."""
     none = np.zeros(0, dtype=np.int64)
-    liks = W[8]
+    liks = W.liks
     none_l = np.zeros((0, liks.shape[1]))
-    marg, ent = S[7], S[8]
+    marg, ent = S.marg, S.ent
     dirty = np.zeros(marg.shape[0], dtype=np.bool_)
     done = copies.shape[0]
     for r in range(copies.shape[0]):
@@ -680,7 +692,7 @@ def sample_update_batch(copies: np.ndarray, chans: np.ndarray, out: np.ndarray, 
         if status != OK:
             done = r
             break
-        _mark_window(c, S[0], S[1], P[3], P[10], dirty)
+        _mark_window(c, S.copy_type, S.copy_cell, P.type_kernel, P.win_idx, dirty)
     return done, (_refresh_dirty(dirty, marg, ent) if track else 0.0)
 
 
@@ -706,15 +718,15 @@ def index_copies(start: int, end: int, copy_type: np.ndarray, copy_cell: np.ndar
 
 @njit(cache=True)
 def sweep_local(queue: np.ndarray, n_queue: int, inq: np.ndarray, cell_head: np.ndarray, cell_next: np.ndarray,
-                cell_copy: np.ndarray, tol: float, max_updates: int, S: tuple[np.ndarray, ...], P: tuple[np.ndarray,
-                ...], W: tuple[np.ndarray, ...]) -> tuple[int, int, bool]:
+                cell_copy: np.ndarray, tol: float, max_updates: int, S: StateArrays, P: PlanArrays,
+                W: ScratchArrays) -> tuple[int, int, bool]:
     """Residual loopy BP: re-send the queued copies; when a copy's message to a cell moves by more
     than ``tol``, queue every other copy whose window holds that cell.  ``queue`` is a ring
     buffer of capacity ``len(inq)`` (one slot per copy).  Returns (status, updates, converged)."""
-    copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
-    prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, \
-        chan_cpt, win_idx, win_w = P
-    buf, cav, mu, expect, norm, saved, g, states, scratch = W
+    copy_type, copy_cell, msg, gst = S.copy_type, S.copy_cell, S.msg, S.gst
+    ev, zc, marg, ent = S.ev, S.zc, S.marg, S.ent
+    prior, type_kernel, win_idx, win_w = P.prior, P.type_kernel, P.win_idx, P.win_w
+    cav, mu, expect, norm = W.cav, W.mu, W.expect, W.norm
     cap = inq.shape[0]
     start = 0
     count = n_queue

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..errors import KnowledgeError
 from ..language import CELL, Kernel, KnowledgeModel
+from .tree_arrays import PlanArrays
 
 __all__ = ["OnlinePlan", "compile_plan", "unsupported_reason"]
 
@@ -89,10 +90,12 @@ class OnlinePlan:
     density_target: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
-    def arrays(self) -> tuple[np.ndarray, ...]:
-        """The plan's arrays in the order the compiled kernels take them (``P`` there)."""
-        return (self.prior, self.type_first, self.type_size, self.type_kernel, self.node_parent, self.node_card,
-                self.node_cpt, self.chan_node, self.chan_card, self.chan_cpt, self.win_idx, self.win_w)
+    def arrays(self) -> PlanArrays:
+        """The plan's arrays as the compiled kernels take them (``P`` there, read by field name)."""
+        return PlanArrays(prior=self.prior, type_first=self.type_first, type_size=self.type_size,
+                          type_kernel=self.type_kernel, node_parent=self.node_parent, node_card=self.node_card,
+                          node_cpt=self.node_cpt, chan_node=self.chan_node, chan_card=self.chan_card,
+                          chan_cpt=self.chan_cpt, win_idx=self.win_idx, win_w=self.win_w)
 
     @property
     def n_cells(self) -> int:
