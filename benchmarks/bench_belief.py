@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 warnings.filterwarnings("ignore")
 
 import knowledge  # noqa: E402
-from knowledge.inference import Belief  # noqa: E402
+from knowledge.inference import Belief, BPResult  # noqa: E402
 
 
 def best_of(fn, repeat: int = 5) -> float:
@@ -140,13 +140,25 @@ def mars_world(model, rows: int, rocks: int, seed: int) -> Belief:
     return belief
 
 
+def refine_times(world: Belief, repeat: int) -> tuple[float, float, BPResult]:
+    """Best wall and cpu seconds of ``refine(tol=1e-6)`` over ``repeat`` copies of ``world``
+    (each copy made before its timing starts: copying is not part of refine)."""
+    walls, cpus = [], []
+    for _ in range(repeat):
+        work = world.copy()
+        t, c = time.perf_counter(), time.process_time()
+        res = work.refine(tol=1e-6)
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    return min(walls), min(cpus), res
+
+
 def online_rate(belief: Belief, n: int, seed: int) -> tuple[float, float]:
     """Rock readings per second through the public batch API (``instance_handles`` taken once,
     outside the timing; ``update_handles`` timed), three features per rock.  Returns (wall, cpu)
     rates in readings per second."""
     rng = np.random.default_rng(seed)
-    members = [(cell, i) for (plate, cell), lst in sorted(belief._instances.items()) if plate == "rock"
-               for i in range(len(lst))]
+    members = belief.instances("rock")
     handles = belief.instance_handles("rock", [members[k] for k in rng.integers(0, len(members), n)])
     values = rng.integers(0, 3, size=(3, n))
     feats = ("Z_circularity", "Z_size", "Z_colour")
@@ -265,10 +277,11 @@ def main(argv: list[str] | None = None) -> None:
 
     print("\n== Mars pack, 40x40, 4 observed rocks per cell + one UV reading per cell ==")
     world = mars_world(mars, 40, 4, seed=5)
-    t_mars = best_of(lambda: world.copy().refine(tol=1e-6), rep)
-    res = world.copy().refine(tol=1e-6)
+    world.copy().refine(tol=1e-6)  # compile
+    t_mars, c_mars, res = refine_times(world, rep)
     print(f"geoplan loopy BP          40x40 : {t_mars * 1e3:10.3f} ms   ({res.iterations} sweeps, converged "
-          f"{res.converged}; {world.n_copies} unit copies)")
+          f"{res.converged}; {world.n_copies} unit copies; cpu {c_mars * 1e3:.3f} ms; best of {rep}, the copy "
+          "of the belief made before the timing; target <= 30 ms)")
     n = 200_000 if args.quick else 1_000_000
     rate, rate_cpu = online_rate(world, n // 3, seed=7)
     print(f"public batch API (update_handles): {rate:,.0f} rock readings/s wall, {rate_cpu:,.0f} per cpu second "
@@ -276,8 +289,8 @@ def main(argv: list[str] | None = None) -> None:
     from knowledge.inference import ClusterBelief
 
     cw = ClusterBelief(mars, 40, 40, capacity=world.n_copies + 16)
-    for (plate, cell), lst in sorted(world._instances.items()):
-        cw.add_instances(plate, cell, len(lst))
+    for cell, _ in world.instances("rock"):
+        cw.add_instance("rock", cell)
     t_cl = best_of(lambda: cw.copy().refine(tol=1e-6), 1)
     print(f"general engine refine     40x40 : {t_cl * 1e3:10.3f} ms   (same instances, no readings: the "
           "prior's fixed point re-checked)")

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import knowledge
-from knowledge.errors import InferenceError
+from knowledge.errors import InferenceError, KnowledgeError
 from knowledge.inference import (Belief, BPResult, ClusterBelief, CompiledClusterBelief, CompiledTreeBelief,
                                  PlannerBelief)
 from knowledge.inference import belief as belief_module
@@ -164,3 +164,18 @@ def test_the_tree_trial_takes_the_interface_argument(mars: knowledge.KnowledgeMo
         b.update("U", (0, 0), "high")
         assert b.entropy() < h
     assert b.entropy() == h
+
+
+@pytest.mark.parametrize("engine", [Belief, ClusterBelief])
+def test_instances_lists_every_instance_of_a_plate(mars: knowledge.KnowledgeModel, engine: type) -> None:
+    b = engine(mars, 3, 3)
+    assert b.instances("rock") == []
+    b.add_instances("rock", (2, 1), 2)
+    b.add_instance("rock", (0, 2))
+    b.add_instance("rock", (2, 1))
+    assert b.instances("rock") == [((0, 2), 0), ((2, 1), 0), ((2, 1), 1), ((2, 1), 2)]
+    assert len(b.instances("rock")) == sum(b.n_instances("rock", (r, c)) for r in range(3) for c in range(3))
+    if engine is Belief:  # the members instance_handles takes
+        assert len(b.instance_handles("rock", b.instances("rock"))) == 4
+    with pytest.raises(KnowledgeError, match="not an instance plate"):
+        b.instances("L")

@@ -28,20 +28,26 @@ class TreeBP(TreeState):
 
     def refine(self, damping: float = 0.0, tol: float = 1e-6, max_iter: int = 200) -> BPResult:
         """Loopy BP over all evidence so far: sweep every copy's messages until the largest
-        change is at most ``tol`` (or ``max_iter`` sweeps)."""
+        change is at most ``tol`` (or ``max_iter`` sweeps).  The sweeps update messages and
+        evidence only; the targets' marginals and entropies are computed from the evidence
+        once, at the end."""
         if not 0.0 <= damping < 1.0:
             raise ValueError(f"damping must be in [0, 1), got {damping}")
         if self._journal is not None:
             raise InferenceError("refine() changes every message; copy() the belief instead of a trial")
         p = self.plan
         change = math.inf
-        for it in range(1, max_iter + 1):
-            status, change = K.sweep(self.n_copies, damping, self._S(), p.arrays, self._W)
-            if status != K.OK:
-                raise InferenceError("loopy belief propagation met evidence of probability zero")
-            if change <= tol:
-                return BPResult(it, True, float(change))
-        return BPResult(max_iter, False, float(change))
+        S, P, W = self._S(), p.arrays, self._W
+        try:
+            for it in range(1, max_iter + 1):
+                status, change = K.sweep(self.n_copies, damping, S, P, W)
+                if status != K.OK:
+                    raise InferenceError("loopy belief propagation met evidence of probability zero")
+                if change <= tol:
+                    return BPResult(it, True, float(change))
+            return BPResult(max_iter, False, float(change))
+        finally:  # the sweeps leave the marginals to the end (kernels.sweep)
+            K.marginals_from_evidence(self.ev, self.zc, p.prior, self.marg, self.ent)
 
     def converge(self, tol: float = 1e-6, max_updates: int | None = None) -> BPResult:
         """Bring the belief to the converged fixed point of all evidence so far (the belief a

@@ -49,6 +49,15 @@ class GridViews:
         """How many instances of ``plate`` the belief holds in ``cell``."""
         return len(self._instances.get((plate, self._cell(cell)), []))
 
+    def instances(self, plate: str) -> list[tuple[Cell, int]]:
+        """Every instance of ``plate`` the belief holds, as ``(cell, index)`` pairs: cells in
+        row-major order, each cell's instances in the order they were added (the ``instance``
+        argument of the updates; e.g. the members of :meth:`Belief.instance_handles`)."""
+        if plate not in self.model.instance_plates:
+            raise KnowledgeError(f"'{plate}' is not an instance plate of '{self.model.name}'")
+        cells = sorted(cell for (p, cell) in self._instances if p == plate)
+        return [(cell, i) for cell in cells for i in range(len(self._instances[(plate, cell)]))]
+
     def add_instances(self, plate: str, cell: Cell, n: int) -> list[int]:
         """Add ``n`` instances of ``plate`` to ``cell``; return their indices."""
         return [self.add_instance(plate, cell) for _ in range(int(n))]

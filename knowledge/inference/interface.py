@@ -95,6 +95,9 @@ class PlannerBelief(Protocol):
     def n_instances(self, plate: str, cell: Cell) -> int:
         """How many instances of ``plate`` the belief holds in ``cell``."""
 
+    def instances(self, plate: str) -> list[tuple[Cell, int]]:
+        """Every instance of ``plate`` as ``(cell, index)``, cells in row-major order."""
+
     def copy(self) -> PlannerBelief:
         """An independent copy."""
 

@@ -31,7 +31,8 @@ from .tree_arrays import PlanArrays, ScratchArrays, StateArrays
 
 __all__ = [
     "OK", "IMPOSSIBLE", "entropy_bits", "unit_likelihood", "adf_message", "update_copy",
-    "update_one", "update_core", "update_batch", "update_node_batch", "sample_one", "sample_update_batch", "sweep", "sample_copy", "refresh_entropy",
+    "update_one", "update_core", "update_batch", "update_node_batch", "sample_one", "sample_update_batch", "sweep",
+    "marginals_from_evidence", "sample_copy", "refresh_entropy",
 ]
 
 OK = 0
@@ -212,8 +213,8 @@ def _entropy_row(marg: np.ndarray, i: int) -> float:
 @njit(cache=True, inline="always")
 def _apply(c: int, cell: int, kern: int, nw: int, win_idx: np.ndarray, msg: np.ndarray, ev: np.ndarray,
            zc: np.ndarray, mu: np.ndarray, cav: np.ndarray, norm: np.ndarray, marg: np.ndarray, ent: np.ndarray,
-           track: bool) -> tuple[float, float]:
-    """Replace copy c's messages by ``mu`` in its window; return (entropy change, largest change).
+           track: bool) -> float:
+    """Replace copy c's messages by ``mu`` in its window; return the entropy change.
 
     The new marginal of cell i is its cavity times the new message, cav_j * mu_j / norm_j
     (``norm`` from :func:`adf_message`).  ``ent[i]`` caches the entropy of cell i's
@@ -221,7 +222,6 @@ def _apply(c: int, cell: int, kern: int, nw: int, win_idx: np.ndarray, msg: np.n
     """
     K = mu.shape[1]
     dh = 0.0
-    change = 0.0
     for j in range(nw):
         i = win_idx[kern, cell, j]
         m = 0.0
@@ -230,10 +230,6 @@ def _apply(c: int, cell: int, kern: int, nw: int, win_idx: np.ndarray, msg: np.n
         for l in range(K):
             old = msg[c, j, l]
             new = mu[j, l]
-            if not track:  # the sweeps of loopy BP watch the largest change
-                d = abs(new - old)
-                if d > change:
-                    change = d
             e = cav[j, K + l]  # ev / old, from the cavity
             if old == 0.0:
                 zc[i, l] -= 1
@@ -257,7 +253,7 @@ def _apply(c: int, cell: int, kern: int, nw: int, win_idx: np.ndarray, msg: np.n
             h *= _LOG2E
             dh += h - ent[i]
             ent[i] = h
-    return dh, change
+    return dh
 
 
 @njit(cache=True, inline="always")
@@ -350,7 +346,7 @@ def update_copy(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndar
         return IMPOSSIBLE, 0.0
     for l in range(K):
         gst[c, l] = g[l]
-    dh, _ = _apply(c, copy_cell[c], type_kernel[t], nw, win_idx, msg, ev, zc, mu, cav, norm, marg, ent, track)
+    dh = _apply(c, copy_cell[c], type_kernel[t], nw, win_idx, msg, ev, zc, mu, cav, norm, marg, ent, track)
     return OK, dh
 
 
@@ -473,23 +469,130 @@ def update_core(i: int, lik: np.ndarray, old: np.ndarray, ev: np.ndarray, zc: np
 @njit(cache=True)
 def sweep(n_copies: int, damping: float, S: StateArrays, P: PlanArrays, W: ScratchArrays) -> tuple[int, float]:
     """One loopy-BP sweep: every copy re-sends its mixture messages against the current
-    cavities (damped).  Returns (status, largest message change)."""
+    cavities (damped), in copy order.  Returns (status, largest message change).
+
+    The messages ``msg`` and the evidence ``ev``/``zc`` are those of :func:`adf_message` then
+    :func:`_apply` copy after copy (the same operations in the same order, so the same bits),
+    but the targets' marginals and entropies are *not* kept up to date: nothing in a sweep
+    reads them, and refreshing them cost a third of each copy's update.  Call
+    :func:`marginals_from_evidence` after the last sweep (``Belief.refine`` does).  Written out
+    (cavities, expectations, messages and their application in two passes over the window
+    rather than the helpers' four), which halves a sweep on the Mars pack (bench_belief.py).
+    On IMPOSSIBLE the copies before this one (and the cells of this one's window already
+    done) keep their new messages; ``ev`` always matches ``msg``.
+    """
     copy_type, copy_cell, msg, gst = S.copy_type, S.copy_cell, S.msg, S.gst
-    ev, zc, marg, ent = S.ev, S.zc, S.marg, S.ent
+    ev, zc = S.ev, S.zc
     prior, type_kernel, win_idx, win_w = P.prior, P.type_kernel, P.win_idx, P.win_w
-    cav, mu, expect, norm = W.cav, W.mu, W.expect, W.norm
+    cav, mu, expect = W.cav, W.mu, W.expect
+    K = prior.shape[0]
+    width = win_idx.shape[2]
     change = 0.0
     for c in range(n_copies):
-        t = copy_type[c]
-        nw = adf_message(c, gst[c], copy_cell[c], type_kernel[t], win_idx, win_w, msg, ev, zc, prior,
-                         damping, cav, mu, expect, norm)
-        if nw < 0:
-            return IMPOSSIBLE, change
-        _, d = _apply(c, copy_cell[c], type_kernel[t], nw, win_idx, msg, ev, zc, mu, cav, norm, marg, ent, False)
-        if d > change:
-            change = d
-    refresh_entropy(marg, ent)
+        kern = type_kernel[copy_type[c]]
+        cell = copy_cell[c]
+        g = gst[c]
+        # pass 1: the cavity of each window cell (as _cavity) and g's expectation under it
+        nw = 0
+        total = 0.0
+        for j in range(width):
+            i = win_idx[kern, cell, j]
+            if i < 0:
+                break
+            tot = 0.0
+            for l in range(K):
+                old = msg[c, j, l]
+                if old == 0.0:
+                    e = ev[i, l]
+                    v = prior[l] * e if zc[i, l] == 1 else 0.0
+                else:
+                    e = ev[i, l] / old
+                    v = prior[l] * e if zc[i, l] == 0 else 0.0
+                cav[j, K + l] = e
+                cav[j, l] = v
+                tot += v
+            if not tot > 0.0:
+                return IMPOSSIBLE, change
+            inv = 1.0 / tot
+            for l in range(K):
+                cav[j, l] *= inv
+            x = 0.0
+            for l in range(K):
+                x += cav[j, l] * g[l]
+            expect[j] = x
+            nw += 1
+        for j in range(nw):
+            total += win_w[kern, cell, j] * expect[j]
+        # pass 2: each cell's new message (as _mixture_messages), checked, then applied (as _apply)
+        for j in range(nw):
+            w = win_w[kern, cell, j]
+            rest = total - w * expect[j]
+            m = 0.0
+            for l in range(K):
+                v = w * g[l] + rest
+                mu[j, l] = v
+                if v > m:
+                    m = v
+            if m <= 0.0:
+                return IMPOSSIBLE, change
+            inv = 1.0 / m
+            x = 0.0
+            for l in range(K):
+                if damping > 0.0:
+                    v = (1.0 - damping) * mu[j, l] * inv + damping * msg[c, j, l]
+                else:
+                    v = mu[j, l] * inv
+                mu[j, l] = v
+                x += cav[j, l] * v
+            if x <= 0.0:
+                return IMPOSSIBLE, change
+            i = win_idx[kern, cell, j]
+            m = 0.0
+            for l in range(K):
+                old = msg[c, j, l]
+                new = mu[j, l]
+                d = abs(new - old)
+                if d > change:
+                    change = d
+                e = cav[j, K + l]
+                if old == 0.0:
+                    zc[i, l] -= 1
+                if new == 0.0:
+                    zc[i, l] += 1
+                else:
+                    e *= new
+                ev[i, l] = e
+                msg[c, j, l] = new
+                if zc[i, l] == 0 and e > m:
+                    m = e
+            if m > 0.0:
+                inv = 1.0 / m
+                for l in range(K):
+                    ev[i, l] *= inv
     return OK, change
+
+
+@njit(cache=True)
+def marginals_from_evidence(ev: np.ndarray, zc: np.ndarray, prior: np.ndarray, marg: np.ndarray,
+                            ent: np.ndarray) -> int:
+    """Every cell's marginal ``prior * ev * [zc == 0]`` (normalised) and its entropy, after
+    :func:`sweep`.  Returns the number of cells whose evidence is impossible (their rows are
+    left as they were)."""
+    K = prior.shape[0]
+    bad = 0
+    for i in range(ev.shape[0]):
+        tot = 0.0
+        for l in range(K):
+            if zc[i, l] == 0:
+                tot += prior[l] * ev[i, l]
+        if not tot > 0.0:
+            bad += 1
+            continue
+        inv = 1.0 / tot
+        for l in range(K):
+            marg[i, l] = prior[l] * ev[i, l] * inv if zc[i, l] == 0 else 0.0
+        ent[i] = _entropy_row(marg, i)
+    return bad
 
 
 @njit(cache=True)
