@@ -514,11 +514,11 @@ def sweep(n_copies: int, damping: float, S: StateArrays, P: PlanArrays, W: Scrat
             if not tot > 0.0:
                 return IMPOSSIBLE, change
             inv = 1.0 / tot
-            for l in range(K):
-                cav[j, l] *= inv
             x = 0.0
             for l in range(K):
-                x += cav[j, l] * g[l]
+                v = cav[j, l] * inv
+                cav[j, l] = v
+                x += v * g[l]
             expect[j] = x
             nw += 1
         for j in range(nw):
@@ -530,7 +530,6 @@ def sweep(n_copies: int, damping: float, S: StateArrays, P: PlanArrays, W: Scrat
             m = 0.0
             for l in range(K):
                 v = w * g[l] + rest
-                mu[j, l] = v
                 if v > m:
                     m = v
             if m <= 0.0:
@@ -539,9 +538,9 @@ def sweep(n_copies: int, damping: float, S: StateArrays, P: PlanArrays, W: Scrat
             x = 0.0
             for l in range(K):
                 if damping > 0.0:
-                    v = (1.0 - damping) * mu[j, l] * inv + damping * msg[c, j, l]
+                    v = (1.0 - damping) * (w * g[l] + rest) * inv + damping * msg[c, j, l]
                 else:
-                    v = mu[j, l] * inv
+                    v = (w * g[l] + rest) * inv
                 mu[j, l] = v
                 x += cav[j, l] * v
             if x <= 0.0:
