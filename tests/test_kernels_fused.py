@@ -36,11 +36,11 @@ def test_fused_rule_is_sample_then_update(seed: int) -> None:
     ra, rb = np.random.default_rng(seed), np.random.default_rng(seed)
     for _ in range(5):  # the same rock read again and again
         assert K.sample_update_copy(rock, chans, out_a, ra, a._S(), p.arrays, a._W) == K.OK
-        K.sample_one(rock, chans, out_b, rb, b._S(), b.plan.arrays, b._W)
+        K.sample_one(rock, chans, out_b, rb, *b._plain())  # the entry points take plain tuples
         liks = np.zeros((3, p.kmax))
         liks[np.arange(3), out_b] = 1.0
-        status, _ = K.update_one(rock, chans, liks, np.zeros(0, dtype=np.int64), np.zeros((0, p.kmax)), b._S(),
-                                 b.plan.arrays, b._W, False)
+        status, _ = K.update_one(rock, chans, liks, np.zeros(0, dtype=np.int64), np.zeros((0, p.kmax)), *b._plain(),
+                                 False)
         assert status == K.OK
         assert np.array_equal(out_a, out_b)
     n = a.n_copies

@@ -20,7 +20,8 @@ as :func:`geoplan.planners.mcts.rollout_reward` does in Python (a density given 
 makes each cell's count of new instances evidence, folded in as :meth:`Belief.survey` does),
 and undoes every change before returning.  The belief's arrays travel as the kernels' named tuples
 ``S, P, W`` (:mod:`knowledge.inference.tree_arrays`, from ``Belief.kernel_arrays()``), read by
-field name; the rest are plain arrays
+field name (:func:`rollout` passes them to the compiled code as plain tuples, named on entry);
+the rest are plain arrays
 prepared by :class:`RolloutArrays`.  What the rollout reads of the belief is
 :class:`knowledge.inference.interface.CompiledTreeBelief`.
 """
@@ -209,17 +210,21 @@ def rollout(seq: np.ndarray | list[int], x: _Int, y: _Int, h: _Int, budget: _Flo
     budget to float) so that the compiled rollout has one signature whatever the caller
     passes (each further signature is a compilation of its own).
     """
-    return _play(np.ascontiguousarray(seq, dtype=np.int64), int(x), int(y), int(h), float(budget), rng, S, P, W,
+    return _play(np.ascontiguousarray(seq, dtype=np.int64), int(x), int(y), int(h), float(budget), rng,
+                 tuple(S), tuple(P), tuple(W),
                  int(n_copies), searched, geometry, actions, sensors, density, inst, int(n_inst), cell_unit,
                  scratch, int(horizon))
 
 
 @njit(cache=True)
-def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random.Generator, S: StateArrays,
-          P: PlanArrays, W: ScratchArrays, n_copies: int, searched: np.ndarray, geometry: tuple[Any, ...],
+def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random.Generator,
+          state: tuple[Any, ...], plan: tuple[Any, ...], scratch_w: tuple[Any, ...], n_copies: int,
+          searched: np.ndarray, geometry: tuple[Any, ...],
           actions: tuple[Any, ...], sensors: tuple[Any, ...], density: tuple[Any, ...], inst: tuple[Any, ...],
           n_inst: int, cell_unit: np.ndarray, scratch: tuple[Any, ...], horizon: int) -> tuple[float, int, int]:
-    """The compiled :func:`rollout` (all arguments given, with fixed types)."""
+    """The compiled :func:`rollout` (all arguments given, with fixed types; the belief's
+    arrays as plain tuples, named here: see :mod:`knowledge.inference.kernels`)."""
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch_w)
     copy_type, copy_cell, lam, msg, gst = S.copy_type, S.copy_cell, S.lam, S.msg, S.gst
     ev, zc, marg, ent = S.ev, S.zc, S.marg, S.ent
     prior = P.prior
@@ -340,7 +345,7 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                 _save(c, copy_type, copy_cell, P.type_kernel, P.win_idx, dirty, ev, zc, marg, ev0, zc0, marg0)
                 # the compiled update_one (with the signature Belief.update compiles) rather
                 # than an inlined update_copy: one less copy of the update to compile
-                K.update_one(c, none, none_l, root_node, liks[:1], S, P, W, no_track)
+                K.update_one(c, none, none_l, root_node, liks[:1], state, plan, scratch_w, no_track)
                 continue
             # the cell unit's channels, read like an instance in view
             c = cell_unit[t, cell]

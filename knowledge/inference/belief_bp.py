@@ -37,7 +37,7 @@ class TreeBP(TreeState):
             raise InferenceError("refine() changes every message; copy() the belief instead of a trial")
         p = self.plan
         change = math.inf
-        S, P, W = self._S(), p.arrays, self._W
+        S, P, W = self._plain()
         try:
             for it in range(1, max_iter + 1):
                 status, change = K.sweep(self.n_copies, damping, S, P, W)
@@ -85,7 +85,7 @@ class TreeBP(TreeState):
         inq[seeds] = 1
         cap = int(max_updates) if max_updates is not None else 200 * max(n, 1)
         status, updates, done = K.sweep_local(queue, len(seeds), inq, head, nxt, cp, float(tol), cap,
-                                              self._S(), self.plan.arrays, self._W)
+                                              *self._plain())
         if status != K.OK:
             raise InferenceError("loopy belief propagation met evidence of probability zero")
         K.refresh_entropy(self.marg, self.ent)

@@ -80,14 +80,14 @@ class TreeSampling(TreeState):
         for c in copies:
             self._touch_window(int(c))
         out = np.zeros((len(copies), len(chans)), dtype=np.int64)
-        done, dh = K.sample_update_batch(copies, chans, out, rng, self._S(), p.arrays, self._W, True)
+        done, dh = K.sample_update_batch(copies, chans, out, rng, *self._plain(), True)
         if done < len(copies):  # pragma: no cover - readings drawn from the predictive are possible
             raise InferenceError("a reading drawn from the belief turned out impossible")
         return out, float(dh)
 
     def _sample(self, c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator) -> int:
         p = self.plan
-        return int(K.sample_one(c, chans, out, rng, self._S(), p.arrays, self._W))
+        return int(K.sample_one(c, chans, out, rng, *self._plain()))
 
     def sample_instance_counts(self, plate: str, cells: Sequence[Cell], subcells: Sequence[int],
                                rng: np.random.Generator) -> np.ndarray:

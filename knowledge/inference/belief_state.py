@@ -107,6 +107,8 @@ class TreeState(GridViews):
         self._W = ScratchArrays(buf=self._buf, cav=self._cav, mu=self._mu, expect=self._expect, norm=self._norm,
                                 saved=self._saved, g=self._g, states=self._states,
                                 liks=np.zeros((max(len(p.chan_names), 1), kmax)))
+        self._W_plain = tuple(self._W)
+        self._P_plain = tuple(p.arrays)
 
     def _touch_copy(self, c: int) -> None:
         j = self._journal
@@ -231,9 +233,14 @@ class TreeState(GridViews):
             out[: v.card] = arr / arr.max()
         return out
 
-    def _kernel_args(self) -> tuple[StateArrays, PlanArrays, ScratchArrays, bool]:
-        """(S, P, W, track): the state, plan and scratch tuples of :mod:`kernels`, tracking entropy."""
-        return self._S(), self.plan.arrays, self._W, True
+    def _kernel_args(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...], tuple[np.ndarray, ...], bool]:
+        """(S, P, W, track) as the compiled entry points of :mod:`kernels` take them from Python:
+        plain tuples in the named tuples' order (see there), tracking entropy."""
+        return (*self._plain(), True)
+
+    def _plain(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+        """(S, P, W) as plain tuples, for the compiled entry points of :mod:`kernels`."""
+        return tuple(self._S()), self._P_plain, self._W_plain
 
     def _S(self) -> StateArrays:
         return StateArrays(copy_type=self.copy_type, copy_cell=self.copy_cell, lam=self.lam, msg=self.msg,

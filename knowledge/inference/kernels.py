@@ -11,8 +11,12 @@ by field name: the belief's state ``S`` (:class:`StateArrays`: copy_type, copy_c
 gst, ev, zc, marg, ent), the plan's arrays ``P`` (:class:`PlanArrays`: prior, type_first,
 type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, chan_cpt,
 win_idx, win_w) and scratch ``W`` (:class:`ScratchArrays`: buf, cav, mu, expect, norm, saved,
-g, states, liks).  Shapes (see :class:`~knowledge.inference.plan.OnlinePlan` and
-:class:`~knowledge.inference.belief.Belief`):
+g, states, liks).  The functions called from Python (``update_one``, ``update_batch``,
+``update_node_batch``, ``sweep``, ``sweep_local``, ``sample_one``, ``sample_update_batch``) take
+the three as plain tuples in the fields' order (``tuple(S)``) and name them on entry: numba
+types a named tuple passed from Python about 12 microseconds slower per call (its dispatcher
+has a fast path for plain tuples only), which the single updates would feel.  Shapes (see
+:class:`~knowledge.inference.plan.OnlinePlan` and :class:`~knowledge.inference.belief.Belief`):
 
 - ``ev[i, l]``, ``zc[i, l]``: the target's evidence in cell i, as the product of the
   non-zero factors (normalised to a maximum of 1) and the count of zero factors, so that a
@@ -352,20 +356,22 @@ def update_copy(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndar
 
 @njit(cache=True)
 def update_one(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndarray, node_liks: np.ndarray,
-               S: StateArrays, P: PlanArrays, W: ScratchArrays,
+               state: tuple[np.ndarray, ...], plan: tuple[np.ndarray, ...], scratch: tuple[np.ndarray, ...],
                track: bool) -> tuple[int, float]:
     """:func:`update_copy` as a compiled function of its own (for callers outside compiled code)."""
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
     return update_copy(c, chans, liks, node_local, node_liks, S, P, W, track)
 
 
 @njit(cache=True)
-def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, S: StateArrays,
-                 P: PlanArrays, W: ScratchArrays, track: bool) -> tuple[int, float]:
+def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, state: tuple[np.ndarray, ...],
+                 plan: tuple[np.ndarray, ...], scratch: tuple[np.ndarray, ...], track: bool) -> tuple[int, float]:
     """Fold ``liks[r]`` (one reading per channel in ``chans``) into copy ``copies[r]`` for each r,
     in order.  Returns (number folded in, total entropy change); stops at the first impossible one.
 
     With ``track`` the entropy of each cell the batch touched is refreshed once, at the end.
     """
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
     none = np.zeros(0, dtype=np.int64)
     none_l = np.zeros((0, liks.shape[2]))
     marg, ent = S.marg, S.ent
@@ -406,9 +412,10 @@ def _refresh_dirty(dirty: np.ndarray, marg: np.ndarray, ent: np.ndarray) -> floa
 
 
 @njit(cache=True)
-def update_node_batch(copies: np.ndarray, node: int, liks: np.ndarray, S: StateArrays, P: PlanArrays,
-                      W: ScratchArrays, track: bool) -> tuple[int, float]:
+def update_node_batch(copies: np.ndarray, node: int, liks: np.ndarray, state: tuple[np.ndarray, ...],
+                      plan: tuple[np.ndarray, ...], scratch: tuple[np.ndarray, ...], track: bool) -> tuple[int, float]:
     """Like :func:`update_batch` for likelihoods on unit node ``node`` (e.g. bare readings)."""
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
     none = np.zeros(0, dtype=np.int64)
     none_l = np.zeros((0, liks.shape[1]))
     nodes = np.full(1, node, dtype=np.int64)
@@ -467,7 +474,8 @@ def update_core(i: int, lik: np.ndarray, old: np.ndarray, ev: np.ndarray, zc: np
 
 
 @njit(cache=True)
-def sweep(n_copies: int, damping: float, S: StateArrays, P: PlanArrays, W: ScratchArrays) -> tuple[int, float]:
+def sweep(n_copies: int, damping: float, state: tuple[np.ndarray, ...], plan: tuple[np.ndarray, ...],
+          scratch: tuple[np.ndarray, ...]) -> tuple[int, float]:
     """One loopy-BP sweep: every copy re-sends its mixture messages against the current
     cavities (damped), in copy order.  Returns (status, largest message change).
 
@@ -481,6 +489,7 @@ def sweep(n_copies: int, damping: float, S: StateArrays, P: PlanArrays, W: Scrat
     On IMPOSSIBLE the copies before this one (and the cells of this one's window already
     done) keep their new messages; ``ev`` always matches ``msg``.
     """
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
     copy_type, copy_cell, msg, gst = S.copy_type, S.copy_cell, S.msg, S.gst
     ev, zc = S.ev, S.zc
     prior, type_kernel, win_idx, win_w = P.prior, P.type_kernel, P.win_idx, P.win_w
@@ -763,20 +772,22 @@ def sample_update_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.rando
 
 
 @njit(cache=True)
-def sample_one(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: StateArrays,
-               P: PlanArrays, W: ScratchArrays) -> int:
+def sample_one(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, state: tuple[np.ndarray, ...],
+               plan: tuple[np.ndarray, ...], scratch: tuple[np.ndarray, ...]) -> int:
     """:func:`sample_copy` as a compiled function of its own (for callers outside compiled code)."""
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
     return sample_copy(c, chans, out, rng, S, P, W)
 
 
 @njit(cache=True)
 def sample_update_batch(copies: np.ndarray, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator,
-                        S: StateArrays, P: PlanArrays, W: ScratchArrays,
+                        state: tuple[np.ndarray, ...], plan: tuple[np.ndarray, ...], scratch: tuple[np.ndarray, ...],
                         track: bool) -> tuple[int, float]:
     """For each copy in turn: draw its readings of ``chans`` from the current belief
     (:func:`sample_copy`), then fold them in (:func:`update_copy`), so that each draw sees the
     readings before it (docs/model.md section 12).  ``out[r, k]`` receives the readings.
     Returns (number done, total entropy change)."""
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
     none = np.zeros(0, dtype=np.int64)
     liks = W.liks
     none_l = np.zeros((0, liks.shape[1]))
@@ -820,11 +831,12 @@ def index_copies(start: int, end: int, copy_type: np.ndarray, copy_cell: np.ndar
 
 @njit(cache=True)
 def sweep_local(queue: np.ndarray, n_queue: int, inq: np.ndarray, cell_head: np.ndarray, cell_next: np.ndarray,
-                cell_copy: np.ndarray, tol: float, max_updates: int, S: StateArrays, P: PlanArrays,
-                W: ScratchArrays) -> tuple[int, int, bool]:
+                cell_copy: np.ndarray, tol: float, max_updates: int, state: tuple[np.ndarray, ...],
+                plan: tuple[np.ndarray, ...], scratch: tuple[np.ndarray, ...]) -> tuple[int, int, bool]:
     """Residual loopy BP: re-send the queued copies; when a copy's message to a cell moves by more
     than ``tol``, queue every other copy whose window holds that cell.  ``queue`` is a ring
     buffer of capacity ``len(inq)`` (one slot per copy).  Returns (status, updates, converged)."""
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
     copy_type, copy_cell, msg, gst = S.copy_type, S.copy_cell, S.msg, S.gst
     ev, zc, marg, ent = S.ev, S.zc, S.marg, S.ent
     prior, type_kernel, win_idx, win_w = P.prior, P.type_kernel, P.win_idx, P.win_w
