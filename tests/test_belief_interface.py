@@ -125,6 +125,10 @@ def test_tree_accessors_show_the_state(mars: knowledge.KnowledgeModel) -> None:
     assert all(getattr(S, f) is getattr(b, f) for f in StateArrays._fields)
     assert all(getattr(P, f) is getattr(b.plan, f) for f in PlanArrays._fields)
     assert W is b._W and W.buf is b._buf and W.states is b._states and W.liks.shape[1] == b.plan.kmax
+    # the plain tuples the compiled entry points take hold the same arrays in the fields' order
+    plain = b._plain()
+    assert all(type(t) is tuple for t in plain)
+    assert all(len(x) == len(y) and all(u is v for u, v in zip(x, y)) for x, y in zip(plain, (S, P, W)))
     handle = b.instance_handles("rock", [((2, 0), rock)])
     assert b.copy_type[handle[0]] in b.plan.types_on("rock") and b.copy_cell[handle[0]] == 6
     assert b.instance_copies[("rock", (2, 0))][rock][0] == handle[0] and ("rock", (0, 0)) not in b.instance_copies

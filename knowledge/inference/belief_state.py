@@ -239,8 +239,12 @@ class TreeState(GridViews):
         return (*self._plain(), True)
 
     def _plain(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
-        """(S, P, W) as plain tuples, for the compiled entry points of :mod:`kernels`."""
-        return tuple(self._S()), self._P_plain, self._W_plain
+        """(S, P, W) as plain tuples, for the compiled entry points of :mod:`kernels`.  The state
+        is built in the order of :class:`StateArrays`' fields (a named tuple built by keyword
+        costs about 2 microseconds more per update; tests/test_belief_interface.py checks the
+        order)."""
+        state = (self.copy_type, self.copy_cell, self.lam, self.msg, self.gst, self.ev, self.zc, self.marg, self.ent)
+        return state, self._P_plain, self._W_plain
 
     def _S(self) -> StateArrays:
         return StateArrays(copy_type=self.copy_type, copy_cell=self.copy_cell, lam=self.lam, msg=self.msg,
