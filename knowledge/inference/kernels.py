@@ -501,7 +501,9 @@ def sweep(n_copies: int, damping: float, state: tuple[np.ndarray, ...], plan: tu
         kern = type_kernel[copy_type[c]]
         cell = copy_cell[c]
         g = gst[c]
-        # pass 1: the cavity of each window cell (as _cavity) and g's expectation under it
+        # pass 1: the cavity of each window cell and g's expectation under it.  Restated from
+        # _cavity, _mixture_messages and _apply on purpose: built from those helpers a sweep
+        # took twice as long (docstring); tests/test_engine_sweep.py holds the two to the same bits
         nw = 0
         total = 0.0
         for j in range(width):

@@ -9,9 +9,14 @@ take a tree-engine belief's arrays as three arguments, read by field name:
 - :class:`ScratchArrays` ``W``: buffers the kernels overwrite, built once per belief.
 
 numba compiles a typed ``NamedTuple`` like a plain tuple (a field read by name is the same
-static read as one by position), so naming the fields costs nothing at run time.  The shapes
-and meanings are in :mod:`knowledge.inference.kernels` and
-:class:`~knowledge.inference.plan.OnlinePlan`.
+static read as one by position), so naming the fields costs nothing inside compiled code.
+Passing one *from Python* does cost: numba's dispatcher types a named tuple on a slow path,
+about 12 microseconds more per call than a plain tuple of the same arrays (measured on the
+Mars belief), which the single updates and every rollout would pay.  So the compiled entry
+points called from Python take plain tuples in the fields' order (``tuple(S)``, or
+``TreeState._plain()``) and name them on entry (``StateArrays(*state)``); the inline helpers
+and everything inside compiled code take the named tuples.  The shapes and meanings are in
+:mod:`knowledge.inference.kernels` and :class:`~knowledge.inference.plan.OnlinePlan`.
 """
 
 from __future__ import annotations
