@@ -17,11 +17,12 @@ import numpy as np
 import pytest
 
 import knowledge
-from knowledge.errors import InferenceError
+from knowledge.errors import InferenceError, KnowledgeError
 from knowledge.inference import (Belief, BPResult, ClusterBelief, CompiledClusterBelief, CompiledTreeBelief,
                                  PlannerBelief)
 from knowledge.inference import belief as belief_module
 from knowledge.inference import cluster as cluster_module
+from knowledge.inference.tree_arrays import PlanArrays, ScratchArrays, StateArrays
 
 ROOT = Path(__file__).resolve().parents[1]
 #: where the planners and sensors live: what they use of a belief is the interface
@@ -119,15 +120,22 @@ def test_tree_accessors_show_the_state(mars: knowledge.KnowledgeModel) -> None:
     with pytest.raises(TypeError):
         units[(0, (0, 0))] = 5  # type: ignore[index]  # read only
     S, P, W = b.kernel_arrays()
-    assert S[2] is b.lam and S[7] is b.marg and W is b._W
-    assert len(P) == len(b.plan.arrays) and all(x is y for x, y in zip(P, b.plan.arrays))
+    # named tuples whose every field is the belief's (or the plan's) array of that name
+    assert isinstance(S, StateArrays) and isinstance(P, PlanArrays) and isinstance(W, ScratchArrays)
+    assert all(getattr(S, f) is getattr(b, f) for f in StateArrays._fields)
+    assert all(getattr(P, f) is getattr(b.plan, f) for f in PlanArrays._fields)
+    assert W is b._W and W.buf is b._buf and W.states is b._states and W.liks.shape[1] == b.plan.kmax
+    # the plain tuples the compiled entry points take hold the same arrays in the fields' order
+    plain = b._plain()
+    assert all(type(t) is tuple for t in plain)
+    assert all(len(x) == len(y) and all(u is v for u, v in zip(x, y)) for x, y in zip(plain, (S, P, W)))
     handle = b.instance_handles("rock", [((2, 0), rock)])
     assert b.copy_type[handle[0]] in b.plan.types_on("rock") and b.copy_cell[handle[0]] == 6
     assert b.instance_copies[("rock", (2, 0))][rock][0] == handle[0] and ("rock", (0, 0)) not in b.instance_copies
     with pytest.raises(TypeError):
         b.instance_copies[("rock", (0, 0))] = [[1]]  # type: ignore[index]  # read only
     b.reserve(500)
-    assert len(b.lam) >= 500 and b.kernel_arrays()[0][2] is b.lam  # fresh tuples after growing
+    assert len(b.lam) >= 500 and b.kernel_arrays()[0].lam is b.lam  # fresh tuples after growing
 
 
 def test_cluster_accessors_show_the_state(mars: knowledge.KnowledgeModel) -> None:
@@ -160,3 +168,18 @@ def test_the_tree_trial_takes_the_interface_argument(mars: knowledge.KnowledgeMo
         b.update("U", (0, 0), "high")
         assert b.entropy() < h
     assert b.entropy() == h
+
+
+@pytest.mark.parametrize("engine", [Belief, ClusterBelief])
+def test_instances_lists_every_instance_of_a_plate(mars: knowledge.KnowledgeModel, engine: type) -> None:
+    b = engine(mars, 3, 3)
+    assert b.instances("rock") == []
+    b.add_instances("rock", (2, 1), 2)
+    b.add_instance("rock", (0, 2))
+    b.add_instance("rock", (2, 1))
+    assert b.instances("rock") == [((0, 2), 0), ((2, 1), 0), ((2, 1), 1), ((2, 1), 2)]
+    assert len(b.instances("rock")) == sum(b.n_instances("rock", (r, c)) for r in range(3) for c in range(3))
+    if engine is Belief:  # the members instance_handles takes
+        assert len(b.instance_handles("rock", b.instances("rock"))) == 4
+    with pytest.raises(KnowledgeError, match="not an instance plate"):
+        b.instances("L")
