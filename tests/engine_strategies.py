@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+from typing import Any, Iterable, TypedDict
 
 import numpy as np
 import yaml
@@ -408,7 +408,8 @@ def expand(model: KnowledgeModel, scenario: Scenario) -> Expanded:
     for j, (e, name) in enumerate(zip(reads, copy_of)):
         states = list(model.variables[e.variable].states)
         if not e.soft:
-            evidence[name] = states[int(e.value)]
+            assert isinstance(e.value, int)  # what ``soft`` means
+            evidence[name] = states[e.value]
             continue
         lik = np.asarray(e.value, dtype=float)
         lik = lik / lik.max()
@@ -537,8 +538,19 @@ def chi_square_statistic(observed: np.ndarray, expected_p: np.ndarray, min_expec
 
 
 # -- measured accuracy (used by the tests and by benchmarks/measure_accuracy.py) ---------------
+class ScenarioOptions(TypedDict, total=False):
+    """Keyword options of :func:`mars_scenario`."""
+
+    rocks: tuple[int, int]
+    p_feature: float
+    p_repeat: float
+    p_soft: float
+    p_uv: float
+    shuffle: bool
+
+
 #: The random evidence of the kernel-accuracy measurements (see :func:`mars_scenario`).
-KERNEL_SCENARIO = {"rocks": (0, 2), "p_feature": 0.8, "p_repeat": 0.3, "p_soft": 0.25, "p_uv": 0.5}
+KERNEL_SCENARIO: ScenarioOptions = {"rocks": (0, 2), "p_feature": 0.8, "p_repeat": 0.3, "p_soft": 0.25, "p_uv": 0.5}
 #: Variables whose marginals the kernel measurements compare.
 KERNEL_VARIABLES = ("L", "B", "R")
 

@@ -77,5 +77,7 @@ def test_every_planner_runs_on_any_valid_model(tmp_path_factory, generated, foot
 @settings(SETTINGS, max_examples=200)
 @given(knowledge_models(), st.booleans(), st.sampled_from([(2, 2), (2, 3), (3, 3)]))
 def test_every_planner_runs_on_any_valid_model_many(tmp_path_factory, generated, footprint_cells, grid) -> None:
-    test_every_planner_runs_on_any_valid_model.hypothesis.inner_test(tmp_path_factory, generated, footprint_cells,
-                                                                     grid)
+    # hypothesis's stubs type @given as returning the bare function; the ``hypothesis`` handle it
+    # attaches at runtime is not in them
+    inner = test_every_planner_runs_on_any_valid_model.hypothesis.inner_test  # type: ignore[attr-defined]
+    inner(tmp_path_factory, generated, footprint_cells, grid)

@@ -194,7 +194,7 @@ def test_flat_reading_of_a_new_rock(four: Mission, engine: str) -> None:
 
 
 # -- 2. reading order -----------------------------------------------------------------------------
-def _events_of_mission(result) -> tuple[list[tuple[str, tuple[int, int]]], list[tuple]]:
+def _events_of_mission(result) -> tuple[list[tuple[str, tuple[int, int], tuple[int, int]]], list[tuple]]:
     """A mission's evidence as instances (plate, cell, position) and readings (cell, values, position or None)."""
     instances: dict[tuple[int, int], tuple[str, tuple[int, int]]] = {}
     reads: list[tuple] = []
@@ -235,6 +235,7 @@ def _apply(model, rows: int, cols: int, engine: str, instances: list, reads: lis
 def _two_fixed_points(model, rows: int, cols: int, instances: list, reads: list, seed: int) -> float:
     """Largest difference between a refine from the prior and refines from random messages."""
     b = _apply(model, rows, cols, "cluster", instances, reads, np.random.default_rng(seed))
+    assert isinstance(b, ClusterBelief)  # refine(rng=...) is the general engine's
     ref = b.marginals_flat()
     worst = 0.0
     for k in range(2):

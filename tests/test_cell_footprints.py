@@ -82,6 +82,7 @@ def test_a_footprint_reads_every_cell_it_covers_enough(pack) -> None:
     obs = observe_world(world, spec, Pose(1, 2, 0), rmap, np.random.default_rng(1))
     cells = sorted({c for c, _, _ in obs.cell_readings})
     assert cells and all(v == "Y" for _, v, _ in obs.cell_readings)
+    assert obs.covered is not None
     assert cells == read_cells(spec, obs.covered, 4, 5)
     # a stricter rule reads fewer cells, a looser one more
     strict = load_mission(pack("fraction>=1")).sensors["nadir"]

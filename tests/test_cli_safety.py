@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -150,9 +151,9 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path: Path) -> N
 
 # -- Ctrl-C at several moments, in a subprocess ----------------------------------------------------------
 def _geoplan(*args: str, env: dict[str, str] | None = None, python: tuple[str, ...] = (),
-             **kw: object) -> subprocess.Popen:
+             **kw: Any) -> subprocess.Popen[str]:
     return subprocess.Popen([sys.executable, *python, "-m", "geoplan", *args], cwd=REPO, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)  # type: ignore[call-overload]
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
 def _interrupt_when(proc: subprocess.Popen, marker: str | None, delay: float = 0.0) -> tuple[str, str]:

@@ -164,7 +164,9 @@ def belief_after(engine: type, km: knowledge.KnowledgeModel, cells: int, sub: in
     return b
 
 
-OUTCOMES = {
+#: ``seen`` of the enumerations: (cell, sub-cell) -> (Z_R, Z_F) of the detection there (None: not read)
+Seen = dict[tuple[int, int], tuple[int | None, int | None]]
+OUTCOMES: dict[str, Seen] = {
     "one-detection": {(0, 1): (2, 1)},
     "none-seen": {},
     "two-detections": {(0, 0): (0, 0), (0, 3): (2, None)},
@@ -241,7 +243,7 @@ def test_the_tree_engine_refuses_clutter_it_cannot_weigh(tmp_path: Path) -> None
 def test_1x2_matches_enumeration(tmp_path: Path, engine: type, density: str) -> None:
     km = model(density, tmp_path)
     d, f = (0.8, 0.1) if density == CONSTANT or engine is ClusterBelief else (0.8, 0.0)
-    seen = {(0, 2): (1, 0), (1, 0): (2, 1), (1, 3): (None, 0)}
+    seen: Seen = {(0, 2): (1, 0), (1, 0): (2, 1), (1, 3): (None, 0)}
     want = brute_force(density, 2, 4, seen, d, f)
     got = belief_posterior(engine, km, 2, 4, seen, d, f)
     assert np.allclose(got, want, atol=1e-9, rtol=0), (got, want)

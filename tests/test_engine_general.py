@@ -41,6 +41,7 @@ def _belief_for(model, tiling, evidence) -> ClusterBelief:
         b.survey(plate, cell, n, found=tiling.instances.get((plate, cell), 0))
     for name, state in evidence.items():
         node = parse_node_name(name)
+        assert node.cell is not None, name  # evidence on cell copies only
         b.update(node.variable, node.cell, state, instance=node.instance)
     return b
 
@@ -52,6 +53,7 @@ def _compare(b: ClusterBelief, model, expected) -> float:
         var = model.variables[node.variable]
         if var.role == "observable" and not model.children[node.variable]:
             continue  # a reading copy that was not observed
+        assert node.cell is not None, name  # the models here have no global variables
         got = b.marginal(node.variable, node.cell, node.instance)
         want = np.array([dist[s] for s in var.states])
         worst = max(worst, float(np.abs(got - want).max()))

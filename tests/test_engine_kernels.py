@@ -92,7 +92,7 @@ def test_the_kernels_matter_in_these_scenarios(mars) -> None:
 
 
 # -- evidence that touches the kernels without closing a loop: exact ------------------------------------
-_ROCK = [("Z_colour", 2), ("Z_size", (0.2, 1.0, 0.5)), ("Z_circularity", 0), ("Z_colour", 1)]
+_ROCK: list[tuple[str, int | tuple[float, ...]]] = [("Z_colour", 2), ("Z_size", (0.2, 1.0, 0.5)), ("Z_circularity", 0), ("Z_colour", 1)]
 
 
 def _rock_at(cell, inst: int = 0) -> list[Read]:

@@ -196,7 +196,7 @@ def _exact_rock_and_uv(model, feature_liks: dict[str, np.ndarray], uv_lik: np.nd
     f_of = {"Z_colour": "F_colour", "Z_size": "F_size", "Z_circularity": "F_circularity"}
     # upward: m_F(r) = log sum_x P(x | r) lambda_F(x)
     up = {z: _lse(log[f_of[z]] + feature_liks[z][:, None], axis=0) for z in FEATURES}  # over r
-    g_r = sum(up.values())
+    g_r = sum(up.values(), np.zeros_like(up[FEATURES[0]]))  # an array from the start (mypy)
     h_rock = _lse(log["R"] + g_r[:, None], axis=0)  # over l
     h_b = _lse(log["B"] + uv_lik[:, None], axis=0)
     out = {"L": _norm(log["L"] + h_rock + h_b)}
@@ -303,6 +303,7 @@ def test_a_hundred_thousand_random_updates_stay_finite_and_normalised(mars, seed
         else:
             where = [with_rocks[i] for i in rng.integers(len(with_rocks), size=chunk)]
             inst = [int(rng.integers(len(rocks[c]))) for c in where]
+        values: np.ndarray
         if rng.random() < p_soft:
             values = rng.random((chunk, 3))
             values[rng.random((chunk, 3)) < p_zero] = 0.0

@@ -38,6 +38,13 @@ def test_check_env_passes(eid: str) -> None:
     assert not gym_warnings, [str(w.message) for w in gym_warnings]
 
 
+def _geoplan(env: gymnasium.Env) -> envs.GeoplanEnv:
+    """The environment under the wrappers of ``gymnasium.make``."""
+    u = env.unwrapped
+    assert isinstance(u, envs.GeoplanEnv)
+    return u
+
+
 def _episode(eid: str, seed: int) -> tuple[list[int], list[float], dict, dict]:
     env = gymnasium.make(eid, budget=BUDGET)
     obs, info = env.reset(seed=seed)
@@ -46,7 +53,7 @@ def _episode(eid: str, seed: int) -> tuple[list[int], list[float], dict, dict]:
     actions, rewards = [], []
     terminated = truncated = False
     while not (terminated or truncated):
-        mask = env.unwrapped.action_masks()
+        mask = _geoplan(env).action_masks()
         assert mask.any()
         a = int(agent.choice(np.flatnonzero(mask)))
         obs, reward, terminated, truncated, info = env.step(a)
@@ -55,7 +62,7 @@ def _episode(eid: str, seed: int) -> tuple[list[int], list[float], dict, dict]:
         actions.append(a)
         rewards.append(float(reward))
         assert len(actions) < 1000
-    assert not env.unwrapped.action_masks().any()
+    assert not _geoplan(env).action_masks().any()
     return actions, rewards, first, info
 
 
@@ -74,7 +81,7 @@ def test_a_masked_random_agent_plays_to_termination_and_the_seed_repeats_it(eid:
 def test_an_unavailable_action_changes_nothing() -> None:
     env = gymnasium.make("geoplan/Mars-v0", budget=BUDGET)
     env.reset(seed=2)
-    u = env.unwrapped
+    u = _geoplan(env)
     # spend the budget down with cameras until a UV reading (cost 8) is no longer affordable
     names = u.mission.actions
     while u.action_masks()[[k for k, a in enumerate(names) if a.sensor == "uv"]].any():
@@ -89,10 +96,11 @@ def test_an_unavailable_action_changes_nothing() -> None:
 def test_observation_layers_are_the_belief() -> None:
     env = gymnasium.make("geoplan/Mars-v0", budget=BUDGET)
     obs, _ = env.reset(seed=1)
-    u = env.unwrapped
+    u = _geoplan(env)
     k = u.mission.model.variables[u.mission.model.targets[0]].card
     assert obs["belief"].shape == (k, u.mission.rows, u.mission.cols)
     assert np.allclose(obs["belief"].sum(axis=0), 1.0, atol=1e-5)
     obs, *_ = env.step(int(np.flatnonzero(u.action_masks())[0]))
+    assert u._state is not None
     m = u._state.belief.marginals_flat()
     assert np.allclose(obs["belief"][:, 0, 1], m[1], atol=1e-6)

@@ -214,12 +214,12 @@ def test_a_worker_that_dies_is_recorded_and_the_others_complete(spec_path: Path)
 
     spec = load_experiment(spec_path).with_overrides(policies=["Random"], trials=3)
     outcomes = list(_local(spec.mission, spec.tasks(), 2, run=die_at_trial_one))
-    rows = {task.key: row for task, row, _ in outcomes}
+    rows = {task.key: row for task, row, _ in outcomes if row is not None}
     assert len(outcomes) == len(rows) == 6
     assert all(rows[k]["error"] == DIED for k in rows if k[2] == 1)
     good = {k: r for k, r in rows.items() if k[2] != 1}
     assert len(good) == 4 and all(r["error"] is None for r in good.values())
-    alone = {t.key: r for t, r, _ in _serial(spec.mission, [t for t in spec.tasks() if t.trial != 1])}
+    alone = {t.key: r for t, r, _ in _serial(spec.mission, [t for t in spec.tasks() if t.trial != 1]) if r is not None}
     assert _sorted(list(good.values())) == _sorted(list(alone.values()))
 
 
@@ -391,7 +391,9 @@ def test_the_report_computes_what_it_says(small_run: Path) -> None:
     assert pr.n == 4 and pr.mean == pytest.approx(d.mean()) and pr.se == pytest.approx(d.std(ddof=1) / 2)
     assert (pr.wins, pr.ties, pr.losses) == (int((d > 0).sum()), int((d == 0).sum()), int((d < 0).sum()))
     assert pr.p == pytest.approx(wilcoxon(d[d != 0]).pvalue)
-    means = {p: summary.cell("information_gain", p, 4.0).mean for p in summary.policies}
+    cells = {p: summary.cell("information_gain", p, 4.0) for p in summary.policies}
+    means = {p: c.mean for p, c in cells.items() if c.mean is not None}
+    assert len(means) == len(cells)
     assert ranking(summary, "information_gain", 4.0) == sorted(means, key=lambda p: -means[p])
     assert ranking(summary, "information_gain", 4.0, paper=True) == ["Greedy", "Random"]
 
@@ -407,6 +409,7 @@ def test_the_report_files(small_run: Path, capsys: pytest.CaptureFixture[str]) -
     assert f"| {c.mean:.2f} ({c.sd:.2f}) | 3.00 (0.50) | {c.z:.1f} |" in md
     assert "## Rankings" in md and "Greedy > Random" in md  # the paper's ranking at budget 4
     pr = summary.pair("information_gain", 9.0, "Random", "Greedy")
+    assert pr.mean is not None and pr.se is not None
     assert f"| 9 | Random | Greedy | 4 | {pr.mean:.2f} ({pr.se:.2f}) | {pr.mean / pr.se:.1f} | " in md
     assert "## Paired comparisons" in md and "## Time" in md and "## Budget spent per sensor" in md
     with open(small_run / "tables.csv", newline="") as fh:

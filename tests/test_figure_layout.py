@@ -186,7 +186,9 @@ def test_belief_figure_has_a_certainty_bar_and_one_row_per_target(result) -> Non
     assert len(bars) == len(targets)
     # the class colours are never fainter than the floor: the uniform belief still shows its class
     (image, *_) = [im for im in fig.axes[0].images]
-    assert image.get_array()[..., 3].min() >= plots.ALPHA_FLOOR - 1e-12
+    rgba = image.get_array()
+    assert rgba is not None
+    assert rgba[..., 3].min() >= plots.ALPHA_FLOOR - 1e-12
 
 
 def test_local_labels_name_each_read_cell_or_are_counted(result) -> None:
@@ -201,7 +203,9 @@ def test_local_labels_name_each_read_cell_or_are_counted(result) -> None:
     xlo, xhi = sorted(fig.axes[0].get_xlim())
     ylo, yhi = sorted(fig.axes[0].get_ylim())
     cells = {r.xy for r in readings if xlo <= r.xy[0] <= xhi and ylo <= r.xy[1] <= yhi}
-    labels = " ".join(" ".join(str(h.get_label()).split()) for h in fig.legends[0].legend_handles)
+    handles = fig.legends[0].legend_handles
+    assert None not in handles
+    labels = " ".join(" ".join(str(h.get_label()).split()) for h in handles if h is not None)
     omitted = int(m.group(1)) if (m := re.search(r"(\d+) labels? left out", labels)) else 0
     assert len(notes) + omitted == len(cells)
     if mission.model.targets == ["L"]:
@@ -274,7 +278,13 @@ def test_simulate_help_lists_every_figure_and_figures_selects_a_subset(tmp_path:
     from geoplan.cli import build_parser, main
     from geoplan.report import FIGURE_FILES, FIGURES
 
-    helptext = build_parser()._subparsers._group_actions[0].choices["simulate"].format_help()  # type: ignore
+    import argparse
+
+    group = build_parser()._subparsers
+    assert group is not None
+    commands = group._group_actions[0]
+    assert isinstance(commands, argparse._SubParsersAction)
+    helptext = commands.choices["simulate"].format_help()
     flat = " ".join(helptext.split())
     for name in FIGURES:
         assert f"{name} ({FIGURE_FILES[name]})" in flat, name

@@ -140,6 +140,7 @@ def assert_same_model(a: knowledge.KnowledgeModel, b: knowledge.KnowledgeModel) 
         assert (pa.name, pa.description, pa.inside) == (pb.name, pb.description, pb.inside)
         assert (pa.density is None) == (pb.density is None)
         if pa.density is not None:
+            assert pb.density is not None
             assert pa.density.given == pb.density.given
             assert np.array_equal(pa.density.probability, pb.density.probability)
     assert a.sensors == b.sensors

@@ -76,7 +76,8 @@ def test_decimal_forms_are_numbers_and_odd_names_are_states() -> None:
                                    "      cpt: [[0.5, 0.5], [0.5, 0.5], [0.5, 0.5]]}\n")
     assert model.variables["L"].states == ("0x10", "1:00", "010")
     assert list(model.variables["L"].table) == [0.25, 0.0, 0.75]
-    assert model.variables["M"].kernel.radius == 10  # '010' is ten, not YAML 1.1's octal eight
+    kernel = model.variables["M"].kernel
+    assert kernel is not None and kernel.radius == 10  # '010' is ten, not YAML 1.1's octal eight
 
 
 # -- small lies and leaks ------------------------------------------------------------------------------

@@ -48,7 +48,8 @@ def test_agriculture_has_plants_with_two_cell_parents_a_cell_density_and_misses(
     cell_parents = [p for p in leaf.parents if m.model.variables[p].plate == "cell"]
     assert leaf.plate == "plant" and len(cell_parents) >= 2
     assert all(m.model.variables[p].role != "target" for p in cell_parents)  # below the target
-    assert m.model.plates["plant"].density.given == "W"
+    density = m.model.plates["plant"].density
+    assert density is not None and density.given == "W"
     assert m.sensors["camera"].detection < 1 and m.sensors["camera"].false_detection > 0
     assert m.sensors["probe"].cost > m.sensors["camera"].cost
     assert any(v.kernel is not None for v in m.model.variables.values())
@@ -61,6 +62,7 @@ def test_remote_sensing_reads_cells_through_a_wide_footprint_and_pays_to_fly() -
     assert target.card >= 4 and m.rows * m.cols >= 3600
     wide, narrow = m.sensors["multispectral"], m.sensors["lidar"]
     assert wide.cell_coverage and narrow.cell_coverage
+    assert wide.footprint is not None and narrow.footprint is not None
     assert wide.footprint.along * wide.footprint.across > 10 * narrow.footprint.along * narrow.footprint.across
     assert narrow.cost > wide.cost
     assert all(mo.cost > 0 for mo in m.motions)

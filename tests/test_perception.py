@@ -285,6 +285,7 @@ def test_a_detection_within_one_subcell_of_a_known_rock_is_that_rock(
     assert {i.pos for i in again.instances} == shifted
     # far from every known rock, in ground searched before: not a new rock either
     rmap2 = RoverMap(mission.rows, mission.cols, mission.subgrid)
+    assert first.covered is not None
     rmap2.mark_searched(first.covered)
     assert camera_observation(perception, image, spec, pose, rmap2).instances == []
 
