@@ -85,6 +85,7 @@ from geoplan.mission import Mission
 from geoplan.rover import Pose, action_mask, apply_motion
 from geoplan.sensors import RoverMap
 from geoplan.sensors.view import coverage, read_cells
+from knowledge.inference import ClusterBelief
 from knowledge.inference import cluster_kernels as CK
 from knowledge.inference.grid import survey_log_likelihood
 from knowledge.inference.interface import CompiledClusterBelief
@@ -411,6 +412,7 @@ def twin_rollout(mission: Mission, belief: CompiledClusterBelief, rmap: RoverMap
                             twin.touch(int(kw))
                 for j in sorted(picks):
                     pos = (int(new[j, 0]), int(new[j, 1]))
+                    assert isinstance(belief, ClusterBelief)  # RoverMap.recognise takes a concrete engine
                     members.append((cell, rmap.recognise(belief, plate, pos, cell)))
                     out.instances.append(pos)
                     n_inst += 1
