@@ -1,17 +1,22 @@
 """Compiled message rules of the online engine (numba, ``cache=True``; compiled on first use).
 
 Why one module over 400 lines: its functions are one family of ``inline="always"`` helpers
-and the sweeps and updates built from them, all on the same three tuples of arrays; a helper
+and the sweeps and updates built from them, all on the same three named tuples of arrays; a helper
 inlined from another module would tie two cache keys together for no seam in the code, and
 a non-inlined call pays a reference count up and down per array argument.
 
 Every function works on plain arrays so that planners can call them from their own compiled
-loops.  The arrays travel in three tuples: the belief's state
-``S = (copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent)``, the plan's arrays
-``P = (prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node,
-chan_card, chan_cpt, win_idx, win_w)`` and scratch ``W = (buf, cav, mu, expect, norm, saved, g,
-states, liks)``.  Shapes (see :class:`~knowledge.inference.plan.OnlinePlan` and
-:class:`~knowledge.inference.belief.Belief`):
+loops.  The arrays travel in three named tuples (:mod:`knowledge.inference.tree_arrays`), read
+by field name: the belief's state ``S`` (:class:`StateArrays`: copy_type, copy_cell, lam, msg,
+gst, ev, zc, marg, ent), the plan's arrays ``P`` (:class:`PlanArrays`: prior, type_first,
+type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, chan_cpt,
+win_idx, win_w) and scratch ``W`` (:class:`ScratchArrays`: buf, cav, mu, expect, norm, saved,
+g, states, liks).  The functions called from Python (``update_one``, ``update_batch``,
+``update_node_batch``, ``sweep``, ``sweep_local``, ``sample_one``, ``sample_update_batch``) take
+the three as plain tuples in the fields' order (``tuple(S)``) and name them on entry: numba
+types a named tuple passed from Python about 12 microseconds slower per call (its dispatcher
+has a fast path for plain tuples only), which the single updates would feel.  Shapes (see
+:class:`~knowledge.inference.plan.OnlinePlan` and :class:`~knowledge.inference.belief.Belief`):
 
 - ``ev[i, l]``, ``zc[i, l]``: the target's evidence in cell i, as the product of the
   non-zero factors (normalised to a maximum of 1) and the count of zero factors, so that a
@@ -26,10 +31,12 @@ from __future__ import annotations
 
 import numpy as np
 from .._jit import njit
+from .tree_arrays import PlanArrays, ScratchArrays, StateArrays
 
 __all__ = [
     "OK", "IMPOSSIBLE", "entropy_bits", "unit_likelihood", "adf_message", "update_copy",
-    "update_one", "update_core", "update_batch", "update_node_batch", "sample_one", "sample_update_batch", "sweep", "sample_copy", "refresh_entropy",
+    "update_one", "update_core", "update_batch", "update_node_batch", "sample_one", "sample_update_batch", "sweep",
+    "marginals_from_evidence", "sample_copy", "refresh_entropy",
 ]
 
 OK = 0
@@ -210,8 +217,8 @@ def _entropy_row(marg: np.ndarray, i: int) -> float:
 @njit(cache=True, inline="always")
 def _apply(c: int, cell: int, kern: int, nw: int, win_idx: np.ndarray, msg: np.ndarray, ev: np.ndarray,
            zc: np.ndarray, mu: np.ndarray, cav: np.ndarray, norm: np.ndarray, marg: np.ndarray, ent: np.ndarray,
-           track: bool) -> tuple[float, float]:
-    """Replace copy c's messages by ``mu`` in its window; return (entropy change, largest change).
+           track: bool) -> float:
+    """Replace copy c's messages by ``mu`` in its window; return the entropy change.
 
     The new marginal of cell i is its cavity times the new message, cav_j * mu_j / norm_j
     (``norm`` from :func:`adf_message`).  ``ent[i]`` caches the entropy of cell i's
@@ -219,7 +226,6 @@ def _apply(c: int, cell: int, kern: int, nw: int, win_idx: np.ndarray, msg: np.n
     """
     K = mu.shape[1]
     dh = 0.0
-    change = 0.0
     for j in range(nw):
         i = win_idx[kern, cell, j]
         m = 0.0
@@ -228,10 +234,6 @@ def _apply(c: int, cell: int, kern: int, nw: int, win_idx: np.ndarray, msg: np.n
         for l in range(K):
             old = msg[c, j, l]
             new = mu[j, l]
-            if not track:  # the sweeps of loopy BP watch the largest change
-                d = abs(new - old)
-                if d > change:
-                    change = d
             e = cav[j, K + l]  # ev / old, from the cavity
             if old == 0.0:
                 zc[i, l] -= 1
@@ -255,12 +257,12 @@ def _apply(c: int, cell: int, kern: int, nw: int, win_idx: np.ndarray, msg: np.n
             h *= _LOG2E
             dh += h - ent[i]
             ent[i] = h
-    return dh, change
+    return dh
 
 
 @njit(cache=True, inline="always")
 def update_copy(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndarray, node_liks: np.ndarray,
-                S: tuple[np.ndarray, ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...],
+                S: StateArrays, P: PlanArrays, W: ScratchArrays,
                 track: bool) -> tuple[int, float]:
     """Fold readings into unit copy c and update the targets in its window.
 
@@ -272,10 +274,14 @@ def update_copy(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndar
     nothing changes.  Without ``track`` the cached entropies of the window go stale: call
     :func:`refresh_entropy` before reading them.
     """
-    copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
-    prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, \
-        chan_cpt, win_idx, win_w = P
-    buf, cav, mu, expect, norm, saved, g, states, scratch = W
+    copy_type, copy_cell, lam, msg = S.copy_type, S.copy_cell, S.lam, S.msg
+    gst, ev, zc, marg = S.gst, S.ev, S.zc, S.marg
+    ent = S.ent
+    prior, type_first, type_size, type_kernel = P.prior, P.type_first, P.type_size, P.type_kernel
+    node_parent, node_card, node_cpt, chan_node = P.node_parent, P.node_card, P.node_cpt, P.chan_node
+    chan_card, chan_cpt, win_idx, win_w = P.chan_card, P.chan_cpt, P.win_idx, P.win_w
+    buf, cav, mu, expect = W.buf, W.cav, W.mu, W.expect
+    norm, saved, g = W.norm, W.saved, W.g
     t = copy_type[c]
     f = type_first[t]
     n = type_size[t]
@@ -346,29 +352,31 @@ def update_copy(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndar
         return IMPOSSIBLE, 0.0
     for l in range(K):
         gst[c, l] = g[l]
-    dh, _ = _apply(c, copy_cell[c], type_kernel[t], nw, win_idx, msg, ev, zc, mu, cav, norm, marg, ent, track)
+    dh = _apply(c, copy_cell[c], type_kernel[t], nw, win_idx, msg, ev, zc, mu, cav, norm, marg, ent, track)
     return OK, dh
 
 
 @njit(cache=True)
 def update_one(c: int, chans: np.ndarray, liks: np.ndarray, node_local: np.ndarray, node_liks: np.ndarray,
-               S: tuple[np.ndarray, ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...],
+               state: tuple[np.ndarray, ...], plan: tuple[np.ndarray, ...], scratch: tuple[np.ndarray, ...],
                track: bool) -> tuple[int, float]:
     """:func:`update_copy` as a compiled function of its own (for callers outside compiled code)."""
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
     return update_copy(c, chans, liks, node_local, node_liks, S, P, W, track)
 
 
 @njit(cache=True)
-def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, S: tuple[np.ndarray, ...],
-                 P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...], track: bool) -> tuple[int, float]:
+def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, state: tuple[np.ndarray, ...],
+                 plan: tuple[np.ndarray, ...], scratch: tuple[np.ndarray, ...], track: bool) -> tuple[int, float]:
     """Fold ``liks[r]`` (one reading per channel in ``chans``) into copy ``copies[r]`` for each r,
     in order.  Returns (number folded in, total entropy change); stops at the first impossible one.
 
     With ``track`` the entropy of each cell the batch touched is refreshed once, at the end.
     """
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
     none = np.zeros(0, dtype=np.int64)
     none_l = np.zeros((0, liks.shape[2]))
-    marg, ent = S[7], S[8]
+    marg, ent = S.marg, S.ent
     dirty = np.zeros(marg.shape[0], dtype=np.bool_)
     done = copies.shape[0]
     # the batch loop of update_node_batch and sample_update_batch too, around a different
@@ -379,7 +387,7 @@ def update_batch(copies: np.ndarray, chans: np.ndarray, liks: np.ndarray, S: tup
         if status != OK:
             done = r
             break
-        _mark_window(c, S[0], S[1], P[3], P[10], dirty)
+        _mark_window(c, S.copy_type, S.copy_cell, P.type_kernel, P.win_idx, dirty)
     return done, (_refresh_dirty(dirty, marg, ent) if track else 0.0)
 
 
@@ -410,13 +418,14 @@ def _refresh_dirty(dirty: np.ndarray, marg: np.ndarray, ent: np.ndarray) -> floa
 
 
 @njit(cache=True)
-def update_node_batch(copies: np.ndarray, node: int, liks: np.ndarray, S: tuple[np.ndarray, ...], P: tuple[np.ndarray,
-                      ...], W: tuple[np.ndarray, ...], track: bool) -> tuple[int, float]:
+def update_node_batch(copies: np.ndarray, node: int, liks: np.ndarray, state: tuple[np.ndarray, ...],
+                      plan: tuple[np.ndarray, ...], scratch: tuple[np.ndarray, ...], track: bool) -> tuple[int, float]:
     """Like :func:`update_batch` for likelihoods on unit node ``node`` (e.g. bare readings)."""
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
     none = np.zeros(0, dtype=np.int64)
     none_l = np.zeros((0, liks.shape[1]))
     nodes = np.full(1, node, dtype=np.int64)
-    marg, ent = S[7], S[8]
+    marg, ent = S.marg, S.ent
     dirty = np.zeros(marg.shape[0], dtype=np.bool_)
     done = copies.shape[0]
     # update_batch's loop (see there) for node likelihoods
@@ -426,7 +435,7 @@ def update_node_batch(copies: np.ndarray, node: int, liks: np.ndarray, S: tuple[
         if status != OK:
             done = r
             break
-        _mark_window(c, S[0], S[1], P[3], P[10], dirty)
+        _mark_window(c, S.copy_type, S.copy_cell, P.type_kernel, P.win_idx, dirty)
     return done, (_refresh_dirty(dirty, marg, ent) if track else 0.0)
 
 
@@ -472,26 +481,135 @@ def update_core(i: int, lik: np.ndarray, old: np.ndarray, ev: np.ndarray, zc: np
 
 
 @njit(cache=True)
-def sweep(n_copies: int, damping: float, S: tuple[np.ndarray, ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray,
-          ...]) -> tuple[int, float]:
+def sweep(n_copies: int, damping: float, state: tuple[np.ndarray, ...], plan: tuple[np.ndarray, ...],
+          scratch: tuple[np.ndarray, ...]) -> tuple[int, float]:
     """One loopy-BP sweep: every copy re-sends its mixture messages against the current
-    cavities (damped).  Returns (status, largest message change)."""
-    copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
-    prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, \
-        chan_cpt, win_idx, win_w = P
-    buf, cav, mu, expect, norm, saved, g, states, scratch = W
+    cavities (damped), in copy order.  Returns (status, largest message change).
+
+    The messages ``msg`` and the evidence ``ev``/``zc`` are those of :func:`adf_message` then
+    :func:`_apply` copy after copy (the same operations in the same order, so the same bits),
+    but the targets' marginals and entropies are *not* kept up to date: nothing in a sweep
+    reads them, and refreshing them cost a third of each copy's update.  Call
+    :func:`marginals_from_evidence` after the last sweep (``Belief.refine`` does).  Written out
+    (cavities, expectations, messages and their application in two passes over the window
+    rather than the helpers' four), which halves a sweep on the Mars pack (bench_belief.py).
+    On IMPOSSIBLE the copies before this one (and the cells of this one's window already
+    done) keep their new messages; ``ev`` always matches ``msg``.
+    """
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
+    copy_type, copy_cell, msg, gst = S.copy_type, S.copy_cell, S.msg, S.gst
+    ev, zc = S.ev, S.zc
+    prior, type_kernel, win_idx, win_w = P.prior, P.type_kernel, P.win_idx, P.win_w
+    cav, mu, expect = W.cav, W.mu, W.expect
+    K = prior.shape[0]
+    width = win_idx.shape[2]
     change = 0.0
     for c in range(n_copies):
-        t = copy_type[c]
-        nw = adf_message(c, gst[c], copy_cell[c], type_kernel[t], win_idx, win_w, msg, ev, zc, prior,
-                         damping, cav, mu, expect, norm)
-        if nw < 0:
-            return IMPOSSIBLE, change
-        _, d = _apply(c, copy_cell[c], type_kernel[t], nw, win_idx, msg, ev, zc, mu, cav, norm, marg, ent, False)
-        if d > change:
-            change = d
-    refresh_entropy(marg, ent)
+        kern = type_kernel[copy_type[c]]
+        cell = copy_cell[c]
+        g = gst[c]
+        # pass 1: the cavity of each window cell and g's expectation under it.  Restated from
+        # _cavity, _mixture_messages and _apply on purpose: built from those helpers a sweep
+        # took twice as long (docstring); tests/test_engine_sweep.py holds the two to the same bits
+        nw = 0
+        total = 0.0
+        for j in range(width):
+            i = win_idx[kern, cell, j]
+            if i < 0:
+                break
+            tot = 0.0
+            for l in range(K):
+                old = msg[c, j, l]
+                if old == 0.0:
+                    e = ev[i, l]
+                    v = prior[l] * e if zc[i, l] == 1 else 0.0
+                else:
+                    e = ev[i, l] / old
+                    v = prior[l] * e if zc[i, l] == 0 else 0.0
+                cav[j, K + l] = e
+                cav[j, l] = v
+                tot += v
+            if not tot > 0.0:
+                return IMPOSSIBLE, change
+            inv = 1.0 / tot
+            x = 0.0
+            for l in range(K):
+                v = cav[j, l] * inv
+                cav[j, l] = v
+                x += v * g[l]
+            expect[j] = x
+            nw += 1
+        for j in range(nw):
+            total += win_w[kern, cell, j] * expect[j]
+        # pass 2: each cell's new message (as _mixture_messages), checked, then applied (as _apply)
+        for j in range(nw):
+            w = win_w[kern, cell, j]
+            rest = total - w * expect[j]
+            m = 0.0
+            for l in range(K):
+                v = w * g[l] + rest
+                if v > m:
+                    m = v
+            if m <= 0.0:
+                return IMPOSSIBLE, change
+            inv = 1.0 / m
+            x = 0.0
+            for l in range(K):
+                if damping > 0.0:
+                    v = (1.0 - damping) * (w * g[l] + rest) * inv + damping * msg[c, j, l]
+                else:
+                    v = (w * g[l] + rest) * inv
+                mu[j, l] = v
+                x += cav[j, l] * v
+            if x <= 0.0:
+                return IMPOSSIBLE, change
+            i = win_idx[kern, cell, j]
+            m = 0.0
+            for l in range(K):
+                old = msg[c, j, l]
+                new = mu[j, l]
+                d = abs(new - old)
+                if d > change:
+                    change = d
+                e = cav[j, K + l]
+                if old == 0.0:
+                    zc[i, l] -= 1
+                if new == 0.0:
+                    zc[i, l] += 1
+                else:
+                    e *= new
+                ev[i, l] = e
+                msg[c, j, l] = new
+                if zc[i, l] == 0 and e > m:
+                    m = e
+            if m > 0.0:
+                inv = 1.0 / m
+                for l in range(K):
+                    ev[i, l] *= inv
     return OK, change
+
+
+@njit(cache=True)
+def marginals_from_evidence(ev: np.ndarray, zc: np.ndarray, prior: np.ndarray, marg: np.ndarray,
+                            ent: np.ndarray) -> int:
+    """Every cell's marginal ``prior * ev * [zc == 0]`` (normalised) and its entropy, after
+    :func:`sweep`.  Returns the number of cells whose evidence is impossible (their rows are
+    left as they were)."""
+    K = prior.shape[0]
+    bad = 0
+    for i in range(ev.shape[0]):
+        tot = 0.0
+        for l in range(K):
+            if zc[i, l] == 0:
+                tot += prior[l] * ev[i, l]
+        if not tot > 0.0:
+            bad += 1
+            continue
+        inv = 1.0 / tot
+        for l in range(K):
+            marg[i, l] = prior[l] * ev[i, l] * inv if zc[i, l] == 0 else 0.0
+        ent[i] = _entropy_row(marg, i)
+    return bad
 
 
 @njit(cache=True)
@@ -525,8 +643,8 @@ def _draw(p: np.ndarray, n: int, rng: np.random.Generator) -> int:
 
 
 @njit(cache=True, inline="always")
-def sample_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: tuple[np.ndarray, ...],
-                P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...]) -> int:
+def sample_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: StateArrays,
+                P: PlanArrays, W: ScratchArrays) -> int:
     """Draw one reading of each channel in ``chans`` of copy c from the belief's predictive.
 
     The unit's root is drawn from
@@ -535,10 +653,13 @@ def sample_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Gener
     ``out[r]`` receives the reading of ``chans[r]``.  Returns the state of the root.  The
     belief does not change.
     """
-    copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
-    prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, \
-        chan_cpt, win_idx, win_w = P
-    buf, cav, mu, expect, norm, saved, g, states, liks = W
+    copy_type, copy_cell, lam, msg = S.copy_type, S.copy_cell, S.lam, S.msg
+    ev, zc = S.ev, S.zc
+    prior, type_first, type_size, type_kernel = P.prior, P.type_first, P.type_size, P.type_kernel
+    node_parent, node_card, node_cpt, chan_node = P.node_parent, P.node_card, P.node_cpt, P.chan_node
+    chan_card, chan_cpt, win_idx, win_w = P.chan_card, P.chan_cpt, P.win_idx, P.win_w
+    buf, cav, g, states = W.buf, W.cav, W.g, W.states
+    liks = W.liks
     t = copy_type[c]
     f = type_first[t]
     n = type_size[t]
@@ -578,14 +699,18 @@ def sample_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Gener
 
 
 @njit(cache=True, inline="always")
-def sample_update_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: tuple[np.ndarray,
-                       ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...]) -> int:
+def sample_update_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: StateArrays,
+                       P: PlanArrays, W: ScratchArrays) -> int:
     """:func:`sample_copy` then :func:`update_copy` of the readings drawn, with the window's
     cavities computed once for both (the planners' rollouts).  Returns the status."""
-    copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
-    prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, \
-        chan_cpt, win_idx, win_w = P
-    buf, cav, mu, expect, norm, saved, g, states, liks = W
+    copy_type, copy_cell, lam, msg = S.copy_type, S.copy_cell, S.lam, S.msg
+    gst, ev, zc, marg = S.gst, S.ev, S.zc, S.marg
+    ent = S.ent
+    prior, type_first, type_size, type_kernel = P.prior, P.type_first, P.type_size, P.type_kernel
+    node_parent, node_card, node_cpt, chan_node = P.node_parent, P.node_card, P.node_cpt, P.chan_node
+    chan_card, chan_cpt, win_idx, win_w = P.chan_card, P.chan_cpt, P.win_idx, P.win_w
+    buf, cav, mu, expect = W.buf, W.cav, W.mu, W.expect
+    norm, g, states, liks = W.norm, W.g, W.states, W.liks
     t = copy_type[c]
     f = type_first[t]
     n = type_size[t]
@@ -659,24 +784,26 @@ def sample_update_copy(c: int, chans: np.ndarray, out: np.ndarray, rng: np.rando
 
 
 @njit(cache=True)
-def sample_one(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, S: tuple[np.ndarray, ...],
-               P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...]) -> int:
+def sample_one(c: int, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator, state: tuple[np.ndarray, ...],
+               plan: tuple[np.ndarray, ...], scratch: tuple[np.ndarray, ...]) -> int:
     """:func:`sample_copy` as a compiled function of its own (for callers outside compiled code)."""
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
     return sample_copy(c, chans, out, rng, S, P, W)
 
 
 @njit(cache=True)
 def sample_update_batch(copies: np.ndarray, chans: np.ndarray, out: np.ndarray, rng: np.random.Generator,
-                        S: tuple[np.ndarray, ...], P: tuple[np.ndarray, ...], W: tuple[np.ndarray, ...],
+                        state: tuple[np.ndarray, ...], plan: tuple[np.ndarray, ...], scratch: tuple[np.ndarray, ...],
                         track: bool) -> tuple[int, float]:
     """For each copy in turn: draw its readings of ``chans`` from the current belief
     (:func:`sample_copy`), then fold them in (:func:`update_copy`), so that each draw sees the
     readings before it (docs/model.md section 12).  ``out[r, k]`` receives the readings.
     Returns (number done, total entropy change)."""
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
     none = np.zeros(0, dtype=np.int64)
-    liks = W[8]
+    liks = W.liks
     none_l = np.zeros((0, liks.shape[1]))
-    marg, ent = S[7], S[8]
+    marg, ent = S.marg, S.ent
     dirty = np.zeros(marg.shape[0], dtype=np.bool_)
     done = copies.shape[0]
     # update_batch's loop (see there) with a draw before each update
@@ -691,7 +818,7 @@ def sample_update_batch(copies: np.ndarray, chans: np.ndarray, out: np.ndarray, 
         if status != OK:
             done = r
             break
-        _mark_window(c, S[0], S[1], P[3], P[10], dirty)
+        _mark_window(c, S.copy_type, S.copy_cell, P.type_kernel, P.win_idx, dirty)
     return done, (_refresh_dirty(dirty, marg, ent) if track else 0.0)
 
 
@@ -719,15 +846,16 @@ def index_copies(start: int, end: int, copy_type: np.ndarray, copy_cell: np.ndar
 
 @njit(cache=True)
 def sweep_local(queue: np.ndarray, n_queue: int, inq: np.ndarray, cell_head: np.ndarray, cell_next: np.ndarray,
-                cell_copy: np.ndarray, tol: float, max_updates: int, S: tuple[np.ndarray, ...], P: tuple[np.ndarray,
-                ...], W: tuple[np.ndarray, ...]) -> tuple[int, int, bool]:
+                cell_copy: np.ndarray, tol: float, max_updates: int, state: tuple[np.ndarray, ...],
+                plan: tuple[np.ndarray, ...], scratch: tuple[np.ndarray, ...]) -> tuple[int, int, bool]:
     """Residual loopy BP: re-send the queued copies; when a copy's message to a cell moves by more
     than ``tol``, queue every other copy whose window holds that cell.  ``queue`` is a ring
     buffer of capacity ``len(inq)`` (one slot per copy).  Returns (status, updates, converged)."""
-    copy_type, copy_cell, lam, msg, gst, ev, zc, marg, ent = S
-    prior, type_first, type_size, type_kernel, node_parent, node_card, node_cpt, chan_node, chan_card, \
-        chan_cpt, win_idx, win_w = P
-    buf, cav, mu, expect, norm, saved, g, states, scratch = W
+    S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch)  # named (tree_arrays)
+    copy_type, copy_cell, msg, gst = S.copy_type, S.copy_cell, S.msg, S.gst
+    ev, zc, marg, ent = S.ev, S.zc, S.marg, S.ent
+    prior, type_kernel, win_idx, win_w = P.prior, P.type_kernel, P.win_idx, P.win_w
+    cav, mu, expect, norm = W.cav, W.mu, W.expect, W.norm
     cap = inq.shape[0]
     start = 0
     count = n_queue
