@@ -99,8 +99,14 @@ def test_a_missing_pack_fails_the_check() -> None:
     assert not report.ok and report.failures[0].check == "files"
 
 
+_SHARED_CALLS = [0]  # state outside any seed, kept from one mission to the next
+
+
 class _Unseeded:
-    """A planner drawing from a generator nobody seeded: its logs differ run to run."""
+    """A planner whose choices depend on state outside its seed (a count of calls shared by
+    every run in the process): its logs differ run to run, for certain.  (An unseeded
+    generator differs only by chance: over the 2 decisions of a budget-10 mars_lab mission
+    two runs sometimes chose alike, and the test failed about once in 20.)"""
 
     name = "unseeded"
 
@@ -109,7 +115,8 @@ class _Unseeded:
 
     def plan(self, state: MissionState):
         acts = state.available()
-        return acts[int(np.random.default_rng().integers(len(acts)))]
+        _SHARED_CALLS[0] += 1
+        return acts[(_SHARED_CALLS[0] * 7919) % len(acts)]
 
     def update(self, action, observation) -> None:
         pass
