@@ -1008,12 +1008,15 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
         ent[c] = j_ent[c]
         head[c] = j_head[c]
         jc[c] = False
+    n_kf = n_ck * n_cells  # cell kernel factors: their tables never change (CK.local_update)
     for r in range(counts[1]):
         f = jf_ids[r]
         for xx in range(kc):
             mh[f, xx] = j_mh[f, xx]
-            for aa in range(G.shape[2]):
-                G[f, xx, aa] = j_G[f, xx, aa]
+        if f >= n_kf:
+            for xx in range(kc):
+                for aa in range(G.shape[2]):
+                    G[f, xx, aa] = j_G[f, xx, aa]
         for j in range(W):
             for aa in range(mw.shape[2]):
                 mw[f, j, aa] = j_mw[f, j, aa]

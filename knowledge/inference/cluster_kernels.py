@@ -504,7 +504,8 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
     spread (a view's readings spread once).  ``mark`` (zeros, one per cell) is left zero.
     ``scratch_kc`` needs 5 rows and ``scratch_w`` 3 (the last of each holds the old messages).
     With ``journal[0]`` on, every row is saved before its first change (see
-    :func:`journal_factor`) and ``ent`` is not kept up to date (the caller computes the
+    :func:`journal_factor`; a cell kernel factor's table never changes and is not saved) and
+    ``ent`` is not kept up to date (the caller computes the
     entropies of the journalled cells when it needs them).  Returns (status, number of
     cells in ``moved``).
 
@@ -555,14 +556,18 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
             f = (t % n_ck) * n_cells + moved[t // n_ck]
         t += 1
         # -- journal the factor (journal_factor) -------------------------------------
+        # (a cell kernel factor's table -- f < n_ck * n_cells -- never changes, so only its
+        # messages are saved: the rollout's undo restores no table there either)
         if jon and f < jf.shape[0] and not jf[f]:
             jf[f] = True
             jf_ids[jcount[1]] = f
             jcount[1] += 1
             for x in range(mh.shape[1]):
                 j_mh[f, x] = mh[f, x]
-                for a in range(G.shape[2]):
-                    j_G[f, x, a] = G[f, x, a]
+            if f >= n_ck * n_cells:
+                for x in range(mh.shape[1]):
+                    for a in range(G.shape[2]):
+                        j_G[f, x, a] = G[f, x, a]
             for j in range(mw.shape[1]):
                 for a in range(mw.shape[2]):
                     j_mw[f, j, a] = mw[f, j, a]
