@@ -226,7 +226,7 @@ def _cavity_parent(f: int, s: int, k: int, p: int, kp: int, logloc: np.ndarray, 
             q[a] /= tot
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _window_sums(kid: int, h: int, kc: int, kp: int, f: int, win_idx: np.ndarray, win_w: np.ndarray,
                  E: np.ndarray, G: np.ndarray, q: np.ndarray, newh: np.ndarray) -> None:
     """Add the window cells' part of factor f's host message to ``newh``.
