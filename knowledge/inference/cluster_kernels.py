@@ -34,7 +34,7 @@ re-sent when the belief of a cell it touches changed by more than ``tol``.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from knowledge._jit import njit
@@ -42,11 +42,45 @@ from knowledge._jit import njit
 if TYPE_CHECKING:
     from typing import TypeAlias
 
-    #: the ``journal`` argument of :func:`local_update`: (on, then eleven arrays)
+    #: the ``journal`` argument of :func:`local_update`: :class:`JournalArrays` as a plain tuple
     Journal: TypeAlias = tuple[bool, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
-__all__ = ["OK", "IMPOSSIBLE", "recompute", "propagate", "cluster_entropy", "local_update"]
+__all__ = ["OK", "IMPOSSIBLE", "JournalArrays", "recompute", "propagate", "cluster_entropy", "local_update"]
+
+
+class JournalArrays(NamedTuple):
+    """The undo journal of a trial (the ``journal`` of :func:`local_update`), by field name.
+
+    Callers pass it as a plain tuple in this order (numba types a named tuple passed from
+    Python on a slow path, knowledge/inference/tree_arrays.py); the kernels name it on entry
+    (``JournalArrays(*journal)``).  Rows are saved on their first change while ``on``.
+    """
+
+    #: whether rows are saved (off: the converged belief's own updates)
+    on: bool
+    #: (cells,) bool: the cell's rows are saved
+    cells: np.ndarray
+    #: (cells,) int64: the saved cells, in the order first saved (``jcount[0]`` of them)
+    cell_ids: np.ndarray
+    #: (cells, Kc): saved local evidence (log)
+    log: np.ndarray
+    #: (cells, Kc): saved beliefs
+    bel: np.ndarray
+    #: (cells,): saved entropies
+    ent: np.ndarray
+    #: (cells,) int64: saved heads of the cells' edge lists
+    head: np.ndarray
+    #: (factors,) bool: the factor's rows are saved (factors older than the journal)
+    factors: np.ndarray
+    #: (factors,) int64: the saved factors, in order (``jcount[1]`` of them)
+    factor_ids: np.ndarray
+    #: (factors, Kc): saved host messages
+    mh: np.ndarray
+    #: (factors, W, KP): saved window messages
+    mw: np.ndarray
+    #: (factors, Kc, KP): saved tables (instance factors only: a cell kernel factor's never changes)
+    G: np.ndarray
 
 OK = 0
 IMPOSSIBLE = 1
@@ -445,8 +479,8 @@ def instance_table(psi: np.ndarray, loglam: np.ndarray, out: np.ndarray) -> int:
 def _journal_cell(c: int, logloc: np.ndarray, bel: np.ndarray, ent: np.ndarray, head: np.ndarray, journal: Journal,
                   jcount: np.ndarray) -> None:
     """Save cell c's rows before their first change (when the journal is on)."""
-    jon, jc, jc_ids, j_log, j_bel, j_ent, j_head = journal[0], journal[1], journal[2], journal[3], journal[4], \
-        journal[5], journal[6]
+    J = JournalArrays(*journal)
+    jon, jc, jc_ids, j_log, j_bel, j_ent, j_head = J.on, J.cells, J.cell_ids, J.log, J.bel, J.ent, J.head
     if jon and not jc[c]:
         jc[c] = True
         jc_ids[jcount[0]] = c
@@ -463,7 +497,8 @@ def journal_factor(f: int, mh: np.ndarray, mw: np.ndarray, G: np.ndarray, journa
                    jcount: np.ndarray) -> None:
     """Save factor f's messages and table before their first change (factors older than the
     journal only: ``jf`` covers them)."""
-    jon, jf, jf_ids, j_mh, j_mw, j_G = journal[0], journal[7], journal[8], journal[9], journal[10], journal[11]
+    J = JournalArrays(*journal)
+    jon, jf, jf_ids, j_mh, j_mw, j_G = J.on, J.factors, J.factor_ids, J.mh, J.mw, J.G
     if jon and f < jf.shape[0] and not jf[f]:
         jf[f] = True
         jf_ids[jcount[1]] = f
@@ -503,7 +538,7 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
     messages).  Without ``spread`` the cells that moved are left in ``moved`` for a later
     spread (a view's readings spread once).  ``mark`` (zeros, one per cell) is left zero.
     ``scratch_kc`` needs 5 rows and ``scratch_w`` 3 (the last of each holds the old messages).
-    With ``journal[0]`` on, every row is saved before its first change (see
+    With the journal on (:class:`JournalArrays`), every row is saved before its first change (see
     :func:`journal_factor`; a cell kernel factor's table never changes and is not saved) and
     ``ent`` is not kept up to date (the caller computes the
     entropies of the journalled cells when it needs them).  Returns (status, number of
@@ -531,9 +566,9 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
     old_w = scratch_w[2]
     q = tmp[0]
     tmp1 = tmp[1]
-    jon, jc, jc_ids, j_log, j_bel, j_ent, j_head = journal[0], journal[1], journal[2], journal[3], journal[4], \
-        journal[5], journal[6]
-    jf, jf_ids, j_mh, j_mw, j_G = journal[7], journal[8], journal[9], journal[10], journal[11]
+    J = JournalArrays(*journal)
+    jon, jc, jc_ids, j_log, j_bel, j_ent, j_head = J.on, J.cells, J.cell_ids, J.log, J.bel, J.ent, J.head
+    jf, jf_ids, j_mh, j_mw, j_G = J.factors, J.factor_ids, J.mh, J.mw, J.G
     for r in range(n_moved):
         mark[moved[r]] = 1
     status = OK
