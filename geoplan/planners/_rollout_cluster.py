@@ -366,7 +366,7 @@ def _instance_posterior(f: int, lrow: int, logloc: np.ndarray, bel: np.ndarray, 
     direct = tot > 0.0
     if not direct:
         tot = CK._product(hst, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, cav)
-    if tot > 1e-300:  # as CK._cavity_host
+    if tot > 1e-300:  # as CK.local_update's host cavity
         inv = 1.0 / tot
         for x in range(kc):
             cav[x] *= inv

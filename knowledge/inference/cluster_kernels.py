@@ -3,7 +3,9 @@
 Why one module over 400 lines: :func:`local_update` restates :func:`update_factor` and the
 cavity helpers in one function body (a call per re-send cost about 40% of a rollout in
 reference counts, see its docstring); the two must stay side by side, since they compute
-the same messages bit for bit.
+the same messages (to rounding: local_update normalises by one division and Kc products,
+which measured faster in rollouts and slower, about 5%, in the residual schedule's
+update_factor, so each keeps its own).
 
 Arrays (see :mod:`knowledge.inference.cluster_plan` and
 :class:`~knowledge.inference.cluster.ClusterBelief`):
@@ -194,13 +196,8 @@ def recompute(c: int, logloc: np.ndarray, head: np.ndarray, enext: np.ndarray, e
     tot = _product(c, -1, -2, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, out)
     if not (tot > 0.0) or not np.isfinite(tot):
         return IMPOSSIBLE
-    if tot > 1e-300:  # one division, then products (as every kc-long normalisation here)
-        inv = 1.0 / tot
-        for x in range(out.shape[0]):
-            bel[c, x] = out[x] * inv
-    else:
-        for x in range(out.shape[0]):
-            bel[c, x] = out[x] / tot
+    for x in range(out.shape[0]):
+        bel[c, x] = out[x] / tot
     ent[c] = cluster_entropy(bel[c], tidx, cdec, ccard, tmp)
     return OK
 
@@ -223,11 +220,7 @@ def _cavity_host(f: int, h: int, logloc: np.ndarray, head: np.ndarray, enext: np
             tot += out[x]
     else:
         tot = _product(h, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, out)
-    if tot > 1e-300:
-        inv = 1.0 / tot
-        for x in range(kc):
-            out[x] *= inv
-    elif tot > 0.0:
+    if tot > 0.0:
         for x in range(kc):
             out[x] /= tot
 
@@ -372,9 +365,8 @@ def update_factor(f: int, damping: float, fh: np.ndarray, fk: np.ndarray, fp: np
     for x in range(kc):
         tot += newh[x]
     d = 0.0
-    inv = 1.0 / tot if tot > 1e-300 else 0.0
     for x in range(kc):
-        v = newh[x] * inv if inv > 0.0 else newh[x] / tot
+        v = newh[x] / tot
         if damping > 0.0:
             v = (1.0 - damping) * v + damping * mh[f, x]
         if abs(v - mh[f, x]) > d:
@@ -551,7 +543,9 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
     :func:`update_factor` and the cavity helpers: every call of a compiled function with
     many array arguments costs an atomic reference count up and down per array, which made
     up about 40% of a rollout's time (the arithmetic, and its order, are those of
-    :func:`update_factor`, so both give the same messages bit for bit).
+    :func:`update_factor`, but for the Kc-long normalisations: one division and Kc products
+    here, Kc divisions there; the same messages to rounding).  The rollout's inline copies
+    of this body (geoplan/planners/_rollout_cluster.py) follow it bit for bit.
     """
     n_cells = bel.shape[0]
     kc = bel.shape[1]
@@ -630,7 +624,7 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
                 tot += cav[x]
         else:
             tot = _product(h, f, -1, logloc, head, enext, ef, eslot, mh, mw, fp, cdec, cav)
-        if tot > 1e-300:  # as _cavity_host
+        if tot > 1e-300:  # one division, then kc products
             inv = 1.0 / tot
             for x in range(kc):
                 cav[x] *= inv
@@ -728,7 +722,7 @@ def local_update(seeds: np.ndarray, n_seeds: int, moved: np.ndarray, n_moved: in
         for x in range(kc):
             tot += newh[x]
         d = 0.0
-        inv = 1.0 / tot if tot > 1e-300 else 0.0  # as update_factor
+        inv = 1.0 / tot if tot > 1e-300 else 0.0
         for x in range(kc):
             v = newh[x] * inv if inv > 0.0 else newh[x] / tot
             if abs(v - mh[f, x]) > d:
