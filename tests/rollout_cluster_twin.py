@@ -456,6 +456,6 @@ def twin_rollout(mission: Mission, belief: CompiledClusterBelief, rmap: RoverMap
 
 def room_of(arr: Any) -> Room:
     """The :class:`Room` of ``_rollout_cluster.prepare``'s arrays."""
-    lam = arr.state[16]
+    lam = arr.state.lam
     nxt = arr.inst[1]
     return Room(int(lam.shape[0]), int(nxt.shape[0]))

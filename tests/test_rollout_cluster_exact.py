@@ -58,10 +58,8 @@ MODELS = ROOT / "benchmarks" / "models"
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from variants import mars_density_mission  # noqa: E402
 
-#: positions in ClusterRolloutArrays.scratch of the journal's cell order and the flipped sub-cells
-_JC_IDS, _FLIPS = 6, 19
-#: ... and of the journal's flags (cells, factors, instance rows), left all False by an undo
-_FLAGS = (5, 11, 16)
+#: the journal's flags in ClusterRolloutArrays.scratch (cells, factors, instance rows), left all False by an undo
+_FLAGS = ("cells_saved", "factors_saved", "lam_saved")
 
 TOY_KNOWLEDGE = """
 geoplan: 1
@@ -154,11 +152,9 @@ def _created(b: ClusterBelief, n_f0: int, n_e0: int, nf: int, ne: int, lam: np.n
 
 def _prepare(m: Mission, b: ClusterBelief, rmap: RoverMap, spare: int) -> RC.ClusterRolloutArrays:
     arr = RC.prepare(m, b, rmap, spare=spare)
-    assert arr.scratch[_FLIPS].shape == (rmap.searched.size,) and arr.scratch[_JC_IDS].shape == (m.rows * m.cols,) \
-        and arr.scratch[_JC_IDS].dtype == np.int64 and all(arr.scratch[i].dtype == np.bool_ for i in _FLAGS), \
-        "the layout of ClusterRolloutArrays.scratch changed: update _JC_IDS, _FLIPS, _FLAGS"
-    arr.scratch[_JC_IDS][:] = -1
-    arr.scratch[_FLIPS][:] = -1
+    assert arr.scratch.flips.shape == (rmap.searched.size,) and arr.scratch.cell_ids.shape == (m.rows * m.cols,)
+    arr.scratch.cell_ids[:] = -1
+    arr.scratch.flips[:] = -1
     arr.inst[2][arr.n_inst:] = -1  # rows past the live instances: the compiled rollout writes its new ones here
     return arr
 
@@ -184,11 +180,11 @@ def check_twin(m: Mission, b: ClusterBelief, rmap: RoverMap, pose: Pose, budget:
     before = _BEFORE[key][2]
     rng_c = np.random.default_rng(seed)
     gain, steps, created = _play(arr, pose, budget, seq, rng_c, horizon)
-    flips, journal = _prefix(arr.scratch[_FLIPS]), _prefix(arr.scratch[_JC_IDS])
+    flips, journal = _prefix(arr.scratch.flips), _prefix(arr.scratch.cell_ids)
     c_pos = [(int(x), int(y)) for x, y in arr.inst[2][arr.n_inst:arr.n_inst + created]]
     left = _differ(_snapshot(b, rmap, arr, plate), before)
     assert left == [], f"the compiled rollout did not restore {', '.join(left)}"
-    assert not any(arr.scratch[i].any() for i in _FLAGS), "the compiled rollout left journal flags set"
+    assert not any(getattr(arr.scratch, f).any() for f in _FLAGS), "the compiled rollout left journal flags set"
     rng_t = np.random.default_rng(seed)
     twin = twin_rollout(m, b, rmap, pose, budget, seq, rng_t, room=room_of(arr), horizon=horizon)
     # (the twin's trial put copies of the instance rows back: prepare again for the map arrays)
@@ -222,14 +218,14 @@ def check_created(m: Mission, b: ClusterBelief, rmap: RoverMap, pose: Pose, budg
              for f in range(n_f0, n_f0 + created))
     assert ne <= created * (W + 1)
     compiled_rows = _created(b, n_f0, n_e0, created, ne, lam, n_lam0, created)
-    flips = _prefix(arr.scratch[_FLIPS])
+    flips = _prefix(arr.scratch.flips)
     twin = check_twin(m, b, rmap, pose, budget, seq, seed, horizon)
     twin_rows = _created(b, n_f0, n_e0, created, ne, lam, n_lam0, created)
     assert _differ(compiled_rows, twin_rows) == [], "the created rows differ"
     # the chosen actions: playing the twin's actions compiled searches the same sub-cells
     replay = _prepare(m, b, rmap, 20000)
     _play(replay, pose, budget, twin.actions, np.random.default_rng(seed + 1), 0)
-    assert _prefix(replay.scratch[_FLIPS]) == flips
+    assert _prefix(replay.scratch.flips) == flips
     return twin
 
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -52,6 +52,76 @@ COV_ANY, COV_CENTRE, COV_FRACTION = 0, 1, 2
 _LOG2E = 1.4426950408889634
 
 
+class RolloutState(NamedTuple):
+    """The belief's arrays a rollout reads, writes and restores (``ClusterRolloutArrays.state``;
+    the meanings are those of :class:`~knowledge.inference.cluster.ClusterBelief`).
+
+    :func:`rollout` passes it to the compiled ``_play`` as a plain tuple (numba types a named
+    tuple from Python on a slow path, knowledge/inference/tree_arrays.py), where it is
+    unpacked in this order.  The fields repeat the array attributes of the belief protocol
+    ``CompiledClusterBelief`` (knowledge/inference/interface.py): there what a belief offers,
+    here the order the compiled code takes them in."""
+
+    logloc: np.ndarray
+    bel: np.ndarray
+    ent: np.ndarray
+    fh: np.ndarray
+    fk: np.ndarray
+    fp: np.ndarray
+    fkp: np.ndarray
+    G: np.ndarray
+    mh: np.ndarray
+    mw: np.ndarray
+    inq: np.ndarray
+    queue: np.ndarray
+    head: np.ndarray
+    enext: np.ndarray
+    ef: np.ndarray
+    eslot: np.ndarray
+    #: (rows, Ki): each instance's log likelihood of its own readings
+    lam: np.ndarray
+    #: (rows,) int64: the factor of each instance row
+    inst_f: np.ndarray
+
+
+class RolloutScratch(NamedTuple):
+    """Buffers of a rollout, allocated once per :func:`prepare` (``ClusterRolloutArrays.scratch``;
+    passed to ``_play`` as a plain tuple, like :class:`RolloutState`)."""
+
+    #: the plan's arrays: (win_idx, win_w, cdec, tidx, ccard)
+    plan: tuple[Any, ...]
+    #: (5, Kc), (3, W, max(Kc, KP)), (2, kmax), (W + 1,): local_update's scratch
+    skc: np.ndarray
+    sw: np.ndarray
+    tmp: np.ndarray
+    changes: np.ndarray
+    #: the journal of cells (CK.JournalArrays): flags, order saved, logloc, bel, ent, head
+    cells_saved: np.ndarray
+    cell_ids: np.ndarray
+    j_log: np.ndarray
+    j_bel: np.ndarray
+    j_ent: np.ndarray
+    j_head: np.ndarray
+    #: ... of the factors older than the rollout: flags, order, mh, mw, G
+    factors_saved: np.ndarray
+    factor_ids: np.ndarray
+    j_mh: np.ndarray
+    j_mw: np.ndarray
+    j_G: np.ndarray
+    #: ... of the instance rows older than the rollout: flags, order, lam
+    lam_saved: np.ndarray
+    lam_ids: np.ndarray
+    j_lam: np.ndarray
+    #: the sub-cells the rollout searched first, in order (flat indices)
+    flips: np.ndarray
+    #: (cap, 2): the instance lists' heads before each change, to undo them
+    heads: np.ndarray
+    #: new sub-cells of each touched cell in a view
+    bucket: np.ndarray
+    #: pending factors
+    queue: np.ndarray
+
+
 @dataclass
 class ClusterRolloutArrays:
     """Everything :func:`rollout` needs besides the belief's own arrays."""
@@ -65,9 +135,9 @@ class ClusterRolloutArrays:
     #                    log channels (n, Kv, Ki), flat channel columns (n, Kv))
     inst: tuple[Any, ...]       # (head (cells,), next, pos (n, 2), lam row (n,)) recognised instances by cell
     n_inst: int
-    state: tuple[Any, ...]      # the belief's arrays (see :func:`belief_arrays`)
+    state: RolloutState         # the belief's arrays
     counts: tuple[Any, ...]     # (n_f, n_e, n_lam, cell kernel variables, tol)
-    scratch: tuple[Any, ...]
+    scratch: RolloutScratch
 
 
 def unsupported_reason(mission: Mission, belief: Any) -> str | None:
@@ -99,12 +169,6 @@ def unsupported_reason(mission: Mission, belief: Any) -> str | None:
 def supported(mission: Mission, belief: Any) -> bool:
     """Whether :func:`rollout` plays ``mission`` exactly like the Python rollout."""
     return unsupported_reason(mission, belief) is None
-
-
-def belief_arrays(belief: Any) -> tuple[np.ndarray, ...]:
-    """The belief's arrays the rollout reads and writes (and restores)."""
-    return (belief.logloc, belief.bel, belief.ent, belief.fh, belief.fk, belief.fp, belief.fkp, belief.G,
-            belief.mh, belief.mw, belief.inq, belief.queue, belief.head, belief.enext, belief.ef, belief.eslot)
 
 
 def prepare(mission: Mission, belief: Any, rmap: RoverMap, spare: int = 20000) -> ClusterRolloutArrays:
@@ -228,12 +292,14 @@ def prepare(mission: Mission, belief: Any, rmap: RoverMap, spare: int = 20000) -
         lam, n_lam, inst_f = np.zeros((spare + 1, 1)), 0, np.zeros(spare + 1, dtype=np.int64)
     cap_f = len(belief.fh)
     W = p.win_idx.shape[2]
-    state = belief_arrays(belief) + (lam, inst_f)
+    b = belief
+    state = RolloutState(b.logloc, b.bel, b.ent, b.fh, b.fk, b.fp, b.fkp, b.G, b.mh, b.mw, b.inq, b.queue, b.head,
+                         b.enext, b.ef, b.eslot, lam, inst_f)
     plan = (p.win_idx, p.win_w, p.cdec, p.tidx, p.ccard)
     kmax = max([kc, kpmax] + [int(x) for x in p.ccard])
     reach = max([abs(f[2]) + float(np.hypot(f[0], f[1] / 2.0)) for f in fp] + [0.0])
     span = 2 * int(np.ceil(reach / mission.subgrid)) + 3
-    scratch = (
+    scratch = RolloutScratch(
         plan,
         np.zeros((5, kc)), np.zeros((3, W, max(kc, kpmax))), np.zeros((2, kmax)), np.zeros(W + 1),
         # the journal: cells, old factors, old instance rows
@@ -267,7 +333,8 @@ def rollout(seq: np.ndarray | list[int], x: int, y: int, h: int, budget: float, 
     n_f, n_e, n_lam, n_ck, tol = arr.counts
     return _play(np.ascontiguousarray(seq, dtype=np.int64), int(x), int(y), int(h), float(budget), rng,
                  arr.geometry, arr.actions, arr.sensors, arr.readings, arr.plate, arr.inst, int(arr.n_inst),
-                 arr.state, int(n_f), int(n_e), int(n_lam), int(n_ck), float(tol), arr.scratch, int(horizon))
+                 tuple(arr.state), int(n_f), int(n_e), int(n_lam), int(n_ck), float(tol), tuple(arr.scratch),
+                 int(horizon))
 
 
 @njit(cache=True, inline="always")
