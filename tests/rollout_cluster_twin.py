@@ -82,7 +82,7 @@ import numpy as np
 
 from geoplan.footprint import inside_footprint
 from geoplan.mission import Mission
-from geoplan.rover import Pose, action_mask, apply_motion
+from geoplan.rover import Pose, apply_motion
 from geoplan.sensors import RoverMap
 from geoplan.sensors.view import coverage, read_cells
 from knowledge.inference import ClusterBelief
@@ -90,6 +90,7 @@ from knowledge.inference import cluster_kernels as CK
 from knowledge.inference.grid import survey_log_likelihood
 from knowledge.inference.interface import CompiledClusterBelief
 from knowledge.language import CELL
+from rollout_twin import next_action
 
 __all__ = ["ClusterTwinResult", "Room", "twin_rollout", "most_per_action"]
 
@@ -319,18 +320,11 @@ def twin_rollout(mission: Mission, belief: CompiledClusterBelief, rmap: RoverMap
                 out.stop = "room"
                 break
             # -- the next action --------------------------------------------------------------
-            if k < len(seq):
-                a = int(seq[k])
-            elif horizon >= 0 and k - len(seq) >= horizon:
-                out.stop = "sequence+horizon"
+            nxt, why = next_action(mission, pose, budget, seq, k, horizon, rng)
+            if nxt is None:
+                out.stop = why
                 break
-            else:
-                avail = np.nonzero(action_mask(pose, mission.actions, rows, cols, budget, mission.costs,
-                                               mission.obstacles))[0]
-                if len(avail) == 0:
-                    out.stop = "budget"
-                    break
-                a = int(avail[int(rng.random() * len(avail))])
+            a = nxt
             k += 1
             action = mission.actions[a]
             pose = apply_motion(pose, action.motion)

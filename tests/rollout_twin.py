@@ -101,6 +101,22 @@ def _instance_reads(mission: Mission, sensor: str) -> tuple[str | None, list[str
     return (model.variables[reads[0]].plate if reads else None), reads
 
 
+def next_action(mission: Mission, pose: Pose, budget: float, seq: Sequence[int], k: int, horizon: int,
+                rng: np.random.Generator) -> tuple[int | None, str]:
+    """A rollout's k-th action: ``seq[k]``, then actions drawn uniformly (one ``rng.random()``)
+    among those the budget affords and the ground allows, as both compiled rollouts draw them.
+    Returns (action, "") or (None, why the rollout stops)."""
+    if k < len(seq):
+        return int(seq[k]), ""
+    if horizon >= 0 and k - len(seq) >= horizon:
+        return None, "sequence+horizon"
+    avail = np.nonzero(action_mask(pose, mission.actions, mission.rows, mission.cols, budget, mission.costs,
+                                   mission.obstacles))[0]
+    if len(avail) == 0:
+        return None, "budget"
+    return int(avail[int(rng.random() * len(avail))]), ""
+
+
 def twin_rollout(mission: Mission, belief: Belief, rmap: RoverMap, pose: Pose, budget: float, seq: Sequence[int],
                  rng: np.random.Generator, *, room_copies: int, room_instances: int,
                  horizon: int = -1) -> TwinResult:
@@ -127,18 +143,11 @@ def twin_rollout(mission: Mission, belief: Belief, rmap: RoverMap, pose: Pose, b
             if belief.n_copies + most + 1 > room_copies or n_inst + most + 1 > room_instances:
                 out.stop = "room"
                 break
-            if k < len(seq):
-                a = int(seq[k])
-            elif horizon >= 0 and k - len(seq) >= horizon:
-                out.stop = "sequence+horizon"
+            nxt, why = next_action(mission, pose, budget, seq, k, horizon, rng)
+            if nxt is None:
+                out.stop = why
                 break
-            else:
-                avail = np.nonzero(action_mask(pose, mission.actions, rows, cols, budget, mission.costs,
-                                               mission.obstacles))[0]
-                if len(avail) == 0:
-                    out.stop = "budget"
-                    break
-                a = int(avail[int(rng.random() * len(avail))])
+            a = nxt
             k += 1
             action = mission.actions[a]
             pose = apply_motion(pose, action.motion)
