@@ -116,19 +116,8 @@ def _marginal_row(arr: np.ndarray, k: int, v: int, ccard: np.ndarray, out: np.nd
 
 @njit(cache=True, inline="always")
 def _marginal_vec(b: np.ndarray, v: int, ccard: np.ndarray, out: np.ndarray) -> None:
-    """:func:`_marginal_row` of a 1-d joint belief ``b``."""
-    stride = 1
-    for u in range(v + 1, ccard.shape[0]):
-        stride *= ccard[u]
-    card = ccard[v]
-    block = stride * card
-    for a in range(card):
-        t = 0.0
-        for hi in range(b.shape[0] // block):
-            base = hi * block + a * stride
-            for lo in range(stride):
-                t += b[base + lo]
-        out[a] = t
+    """:func:`_marginal_row` of a 1-d joint belief ``b`` (as a one-row view)."""
+    _marginal_row(b.reshape(1, b.shape[0]), 0, v, ccard, out)
 
 
 @njit(cache=True)
