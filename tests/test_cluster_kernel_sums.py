@@ -93,3 +93,51 @@ def test_update_factor_sends_the_mixture_messages(seed: int) -> None:
     np.testing.assert_allclose(mh[0], want_h, rtol=0, atol=1e-12)
     for j, v in want_w.items():
         np.testing.assert_allclose(mw[0, j, :kp], v, rtol=0, atol=1e-12)
+
+
+def _numpy_fold(lam: np.ndarray, L: np.ndarray, psi: np.ndarray, g: np.ndarray) -> int:
+    """The instance fold as ``ClusterBelief._fold`` wrote it in numpy before it was compiled."""
+    if np.all(L == L.flat[0]):
+        return CK.FLAT
+    top = float(L.max())
+    with np.errstate(divide="ignore"):
+        lam += np.log(L / top)
+    if not np.any(np.isfinite(lam)):
+        return CK.IMPOSSIBLE
+    lam -= float(lam[np.isfinite(lam)].max())
+    out = np.zeros(psi.shape[:2])
+    CK.instance_table(psi, lam, out)
+    g[:, : psi.shape[1]] = out / out.max()
+    return CK.OK
+
+
+@pytest.mark.parametrize("ki,kc,kp", [(3, 3, 3), (9, 3, 1), (4, 9, 3), (2, 1, 2)])
+def test_compiled_instance_fold_equals_the_numpy_fold_bit_for_bit(ki: int, kc: int, kp: int) -> None:
+    """``fold_instance`` (one compiled call per instance reading) against the numpy steps it
+    replaced: the same status, log-lambda row and link table, bit for bit, over a run of soft,
+    hard, zero-holding, flat and finally impossible readings."""
+    rng = np.random.default_rng(ki * 100 + kc * 10 + kp)
+    psi = rng.random((kc, kp, ki)) ** 2
+    lam_a, lam_b = np.zeros(ki), np.zeros(ki)
+    g_a, g_b = np.full((kc, kp + 1), 7.0), np.full((kc, kp + 1), 7.0)
+    readings = [rng.random(ki) ** 3 for _ in range(6)]
+    readings.insert(2, np.full(ki, 0.3))                           # flat: nothing happens
+    hard = np.zeros(ki)
+    hard[ki - 1] = 1.0
+    readings.insert(4, np.where(np.arange(ki) == 0, 0.0, readings[0]))  # rules state 0 out
+    readings.append(hard)
+    seen = []
+    for L in readings:
+        a = CK.fold_instance(lam_a, L, psi, g_a)
+        b = _numpy_fold(lam_b, L, psi, g_b)
+        seen.append(a)
+        assert a == b
+        assert lam_a.tobytes() == lam_b.tobytes()
+        assert g_a.tobytes() == g_b.tobytes()
+    assert seen.count(CK.FLAT) == 1 and CK.OK in seen
+    if ki > 1:  # state ki-1 only, after state 0 was ruled out: still possible; then rule it out too
+        last = np.zeros(ki)
+        last[0] = 1.0
+        assert CK.fold_instance(lam_a, last, psi, g_a) == CK.IMPOSSIBLE
+        assert _numpy_fold(lam_b, last, psi, g_b) == CK.IMPOSSIBLE
+        assert np.all(np.isneginf(lam_a)) and np.all(np.isneginf(lam_b))

@@ -144,7 +144,13 @@ class ClusterBelief(ClusterSampling, ClusterSurveys):
         else:
             L = lik[pp.idec[pp.ivars.index(variable)]]
         clutter = self._clutter.get((plate, i))
-        if self._flat_vec(L) and clutter is None:
+        if clutter is None:  # the common case, compiled: one call per reading
+            f = self._inst_f[plate][i]
+            status = K.fold_instance(self._lam[plate][i], L, pp.psi, self.G[f])
+            if status == K.IMPOSSIBLE:
+                raise _Impossible()
+            if status == K.OK:
+                self._pending.append(f)
             return
         lam = self._lam[plate][i]
         top = float(L.max())
@@ -156,14 +162,13 @@ class ClusterBelief(ClusterSampling, ClusterSurveys):
         f = self._inst_f[plate][i]
         out = np.zeros((p.kc, pp.kp))
         K.instance_table(pp.psi, lam, out)
-        if clutter is not None:
-            # the mixture w P(readings | instance) + (1 - w) P(readings | clutter), per cell state
-            w, log_c, off = clutter
-            off += math.log(top) + shift
-            log_c += math.log(float(lik.mean()))
-            self._clutter[(plate, i)] = (w, log_c, off)
-            m = max(off, log_c)
-            out = w[:, None] * out * math.exp(off - m) + (1.0 - w[:, None]) * math.exp(log_c - m)
+        # the mixture w P(readings | instance) + (1 - w) P(readings | clutter), per cell state
+        w, log_c, off = clutter
+        off += math.log(top) + shift
+        log_c += math.log(float(lik.mean()))
+        self._clutter[(plate, i)] = (w, log_c, off)
+        m = max(off, log_c)
+        out = w[:, None] * out * math.exp(off - m) + (1.0 - w[:, None]) * math.exp(log_c - m)
         self.G[f, :, : pp.kp] = out / out.max()
         self._pending.append(f)
 

@@ -86,6 +86,8 @@ class JournalArrays(NamedTuple):
 
 OK = 0
 IMPOSSIBLE = 1
+#: fold_instance: the reading's likelihood is flat over the instance's states; nothing was done
+FLAT = 2
 _LOG2E = 1.4426950408889634
 _TINY = 1e-280
 
@@ -432,6 +434,50 @@ def propagate(queue: np.ndarray, n_queue: int, inq: np.ndarray, max_updates: int
         start = (start + 1) % cap
         count -= 1
     return OK, updates, -1
+
+
+@njit(cache=True)
+def fold_instance(loglam: np.ndarray, L: np.ndarray, psi: np.ndarray, g: np.ndarray) -> int:
+    """Fold one reading's likelihood ``L`` over an instance's states into its log-lambda row and
+    rebuild the instance's link table ``g`` (Kc x KP, max 1).
+
+    ``loglam += log(L / max L)``, shifted so that its largest finite entry is 0, then ``g`` is
+    :func:`instance_table` divided by its largest entry.  Returns FLAT (nothing done) when ``L``
+    is constant, IMPOSSIBLE when no state of the instance is left (``loglam`` is then all -inf;
+    the caller's deferred block restores it), OK otherwise.  The same steps as the Python fold of
+    ``ClusterBelief`` before it was compiled, in the same order, so the same bits.
+    """
+    ki = L.shape[0]
+    flat = True
+    top = L[0]
+    for i in range(1, ki):
+        if L[i] != L[0]:
+            flat = False
+        if L[i] > top:
+            top = L[i]
+    if flat:
+        return FLAT
+    shift = -np.inf
+    for i in range(ki):
+        loglam[i] += np.log(L[i] / top)
+        if loglam[i] > shift and loglam[i] != np.inf:
+            shift = loglam[i]
+    if shift == -np.inf:
+        return IMPOSSIBLE
+    for i in range(ki):
+        loglam[i] -= shift
+    kc, kp = psi.shape[0], psi.shape[1]
+    out = g[:, :kp]
+    instance_table(psi, loglam, out)
+    m = out[0, 0]
+    for x in range(kc):
+        for a in range(kp):
+            if out[x, a] > m:
+                m = out[x, a]
+    for x in range(kc):
+        for a in range(kp):
+            out[x, a] = out[x, a] / m
+    return OK
 
 
 @njit(cache=True)
