@@ -384,8 +384,8 @@ def test_mcts_plays_these_missions_with_compiled_rollouts(tmp: Path) -> None:
 # -- the test fails on a broken copy -------------------------------------------------------
 #: one line changed in a copy of _rollout_cluster.py: (what, the line, its replacement, a situation that shows it)
 BREAKS = [
-    ("an off-by-one in the footprint", "for sy in range(lo_y, hi_y):", "for sy in range(lo_y, hi_y - 1):",
-     "mars"),
+    ("an off-by-one in the footprint (its last sub-cell left out)", "for r in range(fpn[s, h]):",
+     "for r in range(fpn[s, h] - 1):", "mars"),
     ("a swapped index in an instance's posterior", "q[cdec[par, x]] += bel[k, x]", "q[cdec[par, x]] += bel[hst, x]",
      "mars"),
     ("an off-by-one in the count evidence", "t += (n - kk) * math.log1p(-rho) if rho < 1.0 else -np.inf",

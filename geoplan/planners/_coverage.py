@@ -1,4 +1,5 @@
-"""Compiled coverage look-ahead for the ``lookahead`` planner.
+"""Compiled footprint geometry: the coverage look-ahead of the ``lookahead`` planner, and the
+sub-cells of each footprint at each heading for the compiled rollouts (:func:`footprint_offsets`).
 
 A footprint view's value is estimated from geometry alone: the sum, over the sub-cells in
 view that no view has searched yet (the rover's map, then the views before it on the same
@@ -11,6 +12,7 @@ view.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -19,9 +21,94 @@ from knowledge._jit import njit
 
 from ..rover import STEPS
 
-__all__ = ["view_value", "best_continuation"]
+__all__ = ["view_value", "best_continuation", "footprint_offsets"]
 
 _STEPS = np.array(STEPS, dtype=np.int64)
+
+
+#: the columns of a row of :func:`footprint_offsets`: the sub-cell's column and row counted from
+#: the rover cell's first sub-cell, its cell's column and row counted from the rover's cell, and
+#: 1 if it is the centre sub-cell (``sub // 2``, ``sub // 2``) of its cell
+OFF_SX, OFF_SY, OFF_CX, OFF_CY, OFF_MID = 0, 1, 2, 3, 4
+
+
+@njit(cache=True)
+def _offsets(along: float, across: float, off: float, sub: int, h: int, out: np.ndarray) -> int:
+    """The sub-cells of the footprint ``(along, across, off)`` from cell (0, 0) at heading h, in
+    the order the rollouts visit them (rows of sub-cells from the top, each from the left), into
+    ``out`` (rows of OFF_* columns); returns their number, or -1 if ``out`` is too short.
+
+    The test is the rollouts' (geoplan.footprint's eps).  Its dx and dy are half-integers,
+    exact in floating point wherever the rover is, so the footprint of a rover in cell (x, y)
+    is this one shifted by (x sub, y sub) sub-cells, sub-cell for sub-cell."""
+    cx = 0.5 * sub
+    cy = 0.5 * sub
+    ux = float(_STEPS[h, 0])
+    uy = float(_STEPS[h, 1])
+    nrm = math.sqrt(ux * ux + uy * uy)
+    ux /= nrm
+    uy /= nrm
+    vx, vy = -uy, ux
+    a0, a1, hw = off, off + along, across / 2.0
+    eps = 1e-9
+    x0 = cx + a0 * ux - hw * vx
+    x1 = cx + a1 * ux - hw * vx
+    x2 = cx + a1 * ux + hw * vx
+    x3 = cx + a0 * ux + hw * vx
+    y0 = cy + a0 * uy - hw * vy
+    y1 = cy + a1 * uy - hw * vy
+    y2 = cy + a1 * uy + hw * vy
+    y3 = cy + a0 * uy + hw * vy
+    # the rectangle's bounding box, one sub-cell wider on every side (the test decides)
+    lo_x = int(math.floor(min(min(x0, x1), min(x2, x3)))) - 1
+    hi_x = int(math.ceil(max(max(x0, x1), max(x2, x3)))) + 1
+    lo_y = int(math.floor(min(min(y0, y1), min(y2, y3)))) - 1
+    hi_y = int(math.ceil(max(max(y0, y1), max(y2, y3)))) + 1
+    mid = sub // 2
+    n = 0
+    for sy in range(lo_y, hi_y):
+        dy = sy + 0.5 - cy
+        for sx in range(lo_x, hi_x):
+            dx = sx + 0.5 - cx
+            aa = dx * ux + dy * uy
+            bb = dx * vx + dy * vy
+            if aa >= a0 - eps and aa <= a1 + eps and abs(bb) <= hw + eps:
+                if n == out.shape[0]:
+                    return -1
+                out[n, OFF_SX] = sx
+                out[n, OFF_SY] = sy
+                out[n, OFF_CX] = sx // sub
+                out[n, OFF_CY] = sy // sub
+                out[n, OFF_MID] = 1 if sx % sub == mid and sy % sub == mid else 0
+                n += 1
+    return n
+
+
+@functools.lru_cache(maxsize=32)
+def _offsets_cached(fp: tuple[tuple[float, float, float], ...], sub: int) -> tuple[np.ndarray, np.ndarray]:
+    cap = max([int(math.ceil((a + 2.0) * (c + 2.0))) + 8 for a, c, _ in fp] + [1])
+    offs = np.zeros((len(fp), 8, cap, 5), dtype=np.int64)
+    counts = np.zeros((len(fp), 8), dtype=np.int64)
+    for s, (along, across, off) in enumerate(fp):
+        if along <= 0.0 or across <= 0.0:  # not a footprint sensor
+            continue
+        for h in range(8):
+            n = _offsets(along, across, off, sub, h, offs[s, h])
+            if n < 0:  # more lattice points than a convex rectangle can hold: never
+                raise AssertionError(f"footprint {fp[s]} holds more than {cap} sub-cells")
+            counts[s, h] = n
+    offs.setflags(write=False)
+    counts.setflags(write=False)
+    return offs, counts
+
+
+def footprint_offsets(fp: np.ndarray, sub: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each footprint's sub-cells at each heading, relative to the rover's cell (see
+    :func:`_offsets`): ``offs`` (sensors, 8, n_max, 5) and ``counts`` (sensors, 8), for the rows
+    ``(along, across, offset)`` of ``fp`` (rows of zeros: not a footprint sensor, count 0).
+    Computed once per footprint and subgrid (cached); the arrays are read-only."""
+    key = tuple((float(a), float(c), float(o)) for a, c, o in np.asarray(fp, dtype=float).reshape(-1, 3))
+    return _offsets_cached(key, int(sub))
 
 
 @njit(cache=True)
@@ -30,9 +117,9 @@ def _view(x: int, y: int, h: int, fp: np.ndarray, searched: np.ndarray, weight: 
     """Value of the footprint ``fp = (along, across, offset)`` from pose (x, y, h): the summed
     weight of its unsearched sub-cells.  With ``mark`` they are marked searched and appended
     to ``flips`` (flat indices) from ``n_f``; returns (value, new n_f)."""
-    # the rectangle and its test as _rollout._play and _rollout_cluster._play write them out
-    # inline (split into helpers, MCTS ran a fifth slower: _rollout's docstring); this one sums
-    # weights instead.  All keep geoplan.footprint's eps (tests/test_planners_plus.py checks this one).
+    # the rectangle and its test as _offsets writes them (the rollouts read the offsets, shifted
+    # to the rover's cell); this one sums weights over the bounding box instead.  Both keep
+    # geoplan.footprint's eps (tests/test_planners_plus.py checks this one).
     along, across, off = fp[0], fp[1], fp[2]
     cx = (x + 0.5) * sub
     cy = (y + 0.5) * sub

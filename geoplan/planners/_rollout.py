@@ -11,7 +11,7 @@ written-out form is tests/test_rollout_exact.py: a Python twin of the whole roll
 (tests/rollout_twin.py), built from the project's own action mask, footprint, map and belief
 updates and fed the same random numbers, must agree with it exactly -- the steps, the copies
 and instances created, the gain to 1e-12 bits, the generator's state afterwards, and
-everything restored.  (An off-by-one in the footprint's bounding box fails 12 of its 16
+everything restored.  (A copy that leaves out the footprint's last sub-cell fails 9 of its 17
 cases, while the statistical comparisons with the Python rollout still pass.)
 
 One call plays the given actions and then random ones until the budget is spent, drawing
@@ -42,6 +42,7 @@ from knowledge.language import CELL
 from ..mission import Mission
 from ..rover import STEPS
 from ..sensors import RoverMap
+from ._coverage import footprint_offsets
 
 if TYPE_CHECKING:  # pragma: no cover
     from knowledge.inference.interface import CompiledTreeBelief, PlannerBelief
@@ -68,7 +69,8 @@ class RolloutArrays:
 
     geometry: tuple[Any, ...]      # (rows, cols, subgrid, obstacles)
     actions: tuple[Any, ...]       # (turn, advance, sensor) per action
-    sensors: tuple[Any, ...]       # (kind, cost, footprint (n, 3), unit type, channels (n, m), n_channels, local kind)
+    sensors: tuple[Any, ...]       # (kind, cost, footprint (n, 3), unit type, channels (n, m), n_channels, local kind,
+    #                                 footprint offsets (n, 8, m, 5) and counts (n, 8): _coverage.footprint_offsets)
     density: tuple[Any, ...]       # (per-state density (K,), constant?)
     inst: tuple[Any, ...]          # (head (cells,), next, pos (n, 2), copy) : recognised instances by cell
     n_inst: int
@@ -198,8 +200,9 @@ def prepare(mission: Mission, belief: CompiledTreeBelief, rmap: RoverMap, spare:
         np.empty((cell_unit.size, 2), dtype=np.int64),             # units
         np.empty((min(span * span, n_cells), mission.subgrid ** 2, 2), dtype=np.int64),  # bucket
     )
+    fpo, fpn = footprint_offsets(fp, mission.subgrid)
     return RolloutArrays((mission.rows, mission.cols, mission.subgrid, obstacles), (turn, adv, sens),
-                         (kind, cost, fp, utype, chans, nch, lkind), (dens, const),
+                         (kind, cost, fp, utype, chans, nch, lkind, fpo, fpn), (dens, const),
                          (head, nxt, pos, cop), len(known), cell_unit, scratch)
 
 
@@ -236,7 +239,7 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
     prior = P.prior
     rows, cols, sub, obstacles = geometry
     turn, adv, sens = actions
-    kind, cost, fp, utype, chans, nch, lkind = sensors
+    kind, cost, fp, utype, chans, nch, lkind, fpo, fpn = sensors
     dens, const = density
     head, nxt, ipos, icopy = inst
     Kc = prior.shape[0]
@@ -377,8 +380,9 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
             n_pend = 1
         else:
             # -- a footprint: which sub-cells, which of them new ----------------------------
-            # (the rectangle and its test as in _rollout_cluster._play and _coverage._view, written
-            # out in each loop for the module docstring's reason; all keep geoplan.footprint's eps)
+            # the rectangle (cx .. hw) for the known instances' test below, as in
+            # _rollout_cluster._play; the sub-cells in view are the footprint's offsets at this
+            # heading (_coverage.footprint_offsets, the same test and order) shifted to this cell
             along, across, off = fp[s, 0], fp[s, 1], fp[s, 2]
             cx = (x + 0.5) * sub
             cy = (y + 0.5) * sub
@@ -389,42 +393,35 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
             uy /= nrm
             vx, vy = -uy, ux
             a0, a1, hw = off, off + along, across / 2.0
-            xs = (cx + a0 * ux - hw * vx, cx + a1 * ux - hw * vx, cx + a1 * ux + hw * vx, cx + a0 * ux + hw * vx)
-            ys = (cy + a0 * uy - hw * vy, cy + a1 * uy - hw * vy, cy + a1 * uy + hw * vy, cy + a0 * uy + hw * vy)
-            lo_x = max(int(math.floor(min(xs))), 0)
-            hi_x = min(int(math.ceil(max(xs))), cols * sub)
-            lo_y = max(int(math.floor(min(ys))), 0)
-            hi_y = min(int(math.ceil(max(ys))), rows * sub)
             t = utype[s]
-            # one pass over the footprint, cell by cell: the cells it touches, and the sub-cells
-            # not searched before (marked searched now), gathered by cell (as in
+            # one pass over the footprint's sub-cells, row by row: the cells it touches, and the
+            # sub-cells not searched before (marked searched now), gathered by cell (as in
             # _rollout_cluster._play, whose pass also counts the sub-cells in view and the centre)
-            for sy in range(lo_y, hi_y):
-                ry = sy // sub
-                dy = sy + 0.5 - cy
-                ady = dy * uy
-                bdy = dy * vy
-                for cc in range(lo_x // sub, (hi_x - 1) // sub + 1):
-                    ci = ry * cols + cc
-                    for sx in range(max(lo_x, cc * sub), min(hi_x, (cc + 1) * sub)):
-                        dx = sx + 0.5 - cx
-                        aa = dx * ux + ady
-                        bb = dx * vx + bdy
-                        if aa >= a0 - eps and aa <= a1 + eps and abs(bb) <= hw + eps:
-                            q = slot[ci]
-                            if q < 0:
-                                q = n_tc
-                                slot[ci] = q
-                                tc[q] = ci
-                                newc[q] = 0
-                                n_tc += 1
-                            if not searched[sy, sx]:
-                                searched[sy, sx] = True
-                                flips[n_f] = sy * (cols * sub) + sx
-                                n_f += 1
-                                bucket[q, newc[q], 0] = sx
-                                bucket[q, newc[q], 1] = sy
-                                newc[q] += 1
+            offs = fpo[s, h]
+            bx = x * sub
+            by = y * sub
+            for r in range(fpn[s, h]):
+                gx = x + offs[r, 2]
+                gy = y + offs[r, 3]
+                if gx < 0 or gy < 0 or gx >= cols or gy >= rows:
+                    continue
+                ci = gy * cols + gx
+                sx = bx + offs[r, 0]
+                sy = by + offs[r, 1]
+                q = slot[ci]
+                if q < 0:
+                    q = n_tc
+                    slot[ci] = q
+                    tc[q] = ci
+                    newc[q] = 0
+                    n_tc += 1
+                if not searched[sy, sx]:
+                    searched[sy, sx] = True
+                    flips[n_f] = sy * (cols * sub) + sx
+                    n_f += 1
+                    bucket[q, newc[q], 0] = sx
+                    bucket[q, newc[q], 1] = sy
+                    newc[q] += 1
         touched_cells = tc[:n_tc]
         # Phase -1 reads the cell unit of a local reading, or the instances already known in
         # a footprint's view; phase q >= 0 places the new instances of touched cell q and

@@ -39,6 +39,7 @@ from knowledge.language import CELL
 from ..mission import Mission, parse_cell_coverage
 from ..rover import STEPS
 from ..sensors import RoverMap
+from ._coverage import footprint_offsets
 
 __all__ = ["ClusterRolloutArrays", "supported", "unsupported_reason", "prepare", "rollout"]
 
@@ -129,7 +130,8 @@ class ClusterRolloutArrays:
     geometry: tuple[Any, ...]   # (rows, cols, subgrid, obstacles, the map's searched sub-cells)
     actions: tuple[Any, ...]    # (turn, advance, sensor, cost) per action
     sensors: tuple[Any, ...]    # (kind, footprint (n, 3), coverage rule, threshold, cell reads (n, m), n cell reads,
-    #                    instance reads (n, m), n instance reads)
+    #                    instance reads (n, m), n instance reads, footprint offsets (n, 8, m, 5) and counts
+    #                    (n, 8): _coverage.footprint_offsets)
     readings: tuple[Any, ...]   # cell readings: (kind, kid, parent, kp, kv, T (n, Kc, KP, Kv))
     plate: tuple[Any, ...]      # (psi, kid, parent, kp, has density, density given, density, channel kv, channels,
     #                    log channels (n, Kv, Ki), flat channel columns (n, Kv))
@@ -316,7 +318,8 @@ def prepare(mission: Mission, belief: Any, rmap: RoverMap, spare: int = 20000) -
     )
     return ClusterRolloutArrays(
         (mission.rows, mission.cols, mission.subgrid, obstacles, rmap.searched), (turn, adv, sens, acost),
-        (kind, fp, cov_rule, cov_x, scr, nscr, sir, nsir), (rkind, rkid, rpar, rkp, rkv, rT), plate_t,
+        (kind, fp, cov_rule, cov_x, scr, nscr, sir, nsir, *footprint_offsets(fp, mission.subgrid)),
+        (rkind, rkid, rpar, rkp, rkv, rT), plate_t,
         (head, nxt, pos, row), len(known), state,
         (n_f, n_e, n_lam, len(p.ckern_vars), belief.trial_tol), scratch)
 
@@ -509,7 +512,7 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
     logloc, bel, ent, fh, fk, fp, fkp, G, mh, mw, inq, _, head, enext, ef, eslot, lam, inst_f = st
     rows, cols, sub, obstacles, searched = geometry
     turn, adv, sens, acost = actions
-    kind, fpr, cov_rule, cov_x, scr_ids, nscr, sir, nsir = sensors
+    kind, fpr, cov_rule, cov_x, scr_ids, nscr, sir, nsir, fpo, fpn = sensors
     rkind, rkid, rpar, rkp, rkv, rT = readings
     psi, pkid, ppar, pkp, has_dens, dgiven, dens, ikv, ichan, ilog, iflat = pl
     ihead, inxt, ipos, irow = inst
@@ -581,7 +584,6 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
     steps = 0
     k = 0
     status = CK.OK
-    mid = sub // 2
     eps = 1e-9
     while status == CK.OK:
         # stop early rather than overrun the reserved room
@@ -637,50 +639,41 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
             ux /= nrm
             uy /= nrm
             vx, vy = -uy, ux
-            # the footprint rectangle, as in _rollout._play and _coverage._view (geoplan.footprint's
-            # eps); tests/test_rollout_cluster_exact.py checks the sub-cells it searches
+            # the footprint rectangle (for the known instances' test below), as in _rollout._play;
+            # the sub-cells in view are the footprint's offsets at this heading
+            # (_coverage.footprint_offsets: geoplan.footprint's test and eps, row by row) shifted
+            # to this cell; tests/test_rollout_cluster_exact.py checks the sub-cells it searches
             a0, a1, hw = off, off + along, across / 2.0
-            xs0 = cx + a0 * ux - hw * vx
-            xs1 = cx + a1 * ux - hw * vx
-            xs2 = cx + a1 * ux + hw * vx
-            xs3 = cx + a0 * ux + hw * vx
-            ys0 = cy + a0 * uy - hw * vy
-            ys1 = cy + a1 * uy - hw * vy
-            ys2 = cy + a1 * uy + hw * vy
-            ys3 = cy + a0 * uy + hw * vy
-            lo_x = max(int(math.floor(min(min(xs0, xs1), min(xs2, xs3)))), 0)
-            hi_x = min(int(math.ceil(max(max(xs0, xs1), max(xs2, xs3)))), cols * sub)
-            lo_y = max(int(math.floor(min(min(ys0, ys1), min(ys2, ys3)))), 0)
-            hi_y = min(int(math.ceil(max(max(ys0, ys1), max(ys2, ys3)))), rows * sub)
-            for sy in range(lo_y, hi_y):
-                ry = sy // sub
-                dy = sy + 0.5 - cy
-                for cc in range(lo_x // sub, (hi_x - 1) // sub + 1):
-                    ci = ry * cols + cc
-                    for sx in range(max(lo_x, cc * sub), min(hi_x, (cc + 1) * sub)):
-                        dx = sx + 0.5 - cx
-                        aa = dx * ux + dy * uy
-                        bb = dx * vx + dy * vy
-                        if aa >= a0 - eps and aa <= a1 + eps and abs(bb) <= hw + eps:
-                            q = slot[ci]
-                            if q < 0:
-                                q = n_tc
-                                slot[ci] = q
-                                tc[q] = ci
-                                newc[q] = 0
-                                incount[q] = 0
-                                centre[q] = False
-                                n_tc += 1
-                            incount[q] += 1
-                            if sx % sub == mid and sy % sub == mid:
-                                centre[q] = True
-                            if not searched[sy, sx]:
-                                searched[sy, sx] = True
-                                flips[n_flip] = sy * (cols * sub) + sx
-                                n_flip += 1
-                                bucket[q, newc[q], 0] = sx
-                                bucket[q, newc[q], 1] = sy
-                                newc[q] += 1
+            offs = fpo[s, h]
+            bx = x * sub
+            by = y * sub
+            for r in range(fpn[s, h]):
+                gx = x + offs[r, 2]
+                gy = y + offs[r, 3]
+                if gx < 0 or gy < 0 or gx >= cols or gy >= rows:
+                    continue
+                ci = gy * cols + gx
+                sx = bx + offs[r, 0]
+                sy = by + offs[r, 1]
+                q = slot[ci]
+                if q < 0:
+                    q = n_tc
+                    slot[ci] = q
+                    tc[q] = ci
+                    newc[q] = 0
+                    incount[q] = 0
+                    centre[q] = False
+                    n_tc += 1
+                incount[q] += 1
+                if offs[r, 4] == 1:
+                    centre[q] = True
+                if not searched[sy, sx]:
+                    searched[sy, sx] = True
+                    flips[n_flip] = sy * (cols * sub) + sx
+                    n_flip += 1
+                    bucket[q, newc[q], 0] = sx
+                    bucket[q, newc[q], 1] = sy
+                    newc[q] += 1
             for q in range(n_tc):
                 order[q] = q
                 slot[tc[q]] = -1
