@@ -48,11 +48,13 @@ def main(argv: list[str] | None = None) -> None:
         cache = tempfile.mkdtemp(prefix="bench-compile-cache-")
         out = tempfile.mkdtemp(prefix="bench-compile-out-")
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        cmd = [args.geoplan, "simulate", "mars", "--planner", "mcts", "--budget", args.budget,
-               "-o", out, "-q"]
+
+        def cmd(run: str) -> list[str]:  # a folder per run: simulate refuses to overwrite outputs
+            return [args.geoplan, "simulate", "mars", "--planner", "mcts", "--budget", args.budget,
+                    "-o", os.path.join(out, run), "-q"]
         try:
-            cold = _run(cmd, env)
-            warm = _run(cmd, env)
+            cold = _run(cmd("cold"), env)
+            warm = _run(cmd("warm"), env)
         finally:
             shutil.rmtree(cache, ignore_errors=True)
             shutil.rmtree(out, ignore_errors=True)
