@@ -1,9 +1,10 @@
 """Speed of two revisions of geoplan side by side, in the same run: before and after a change.
 
-Run:  python benchmarks/ab_commits.py --before REV [--after REV] [--rounds 10]
+Run:  python benchmarks/ab_commits.py --before REV [--after REV] [--rounds 10] [--measures a,b]
 
 Each revision is exported with ``git archive`` into a temporary folder (``--after`` defaults to
-the working tree itself), and each measurement runs in a fresh process that imports that
+the working tree itself; a revision that names a folder is that source tree, as it is, for
+trying a change before committing it), and each measurement runs in a fresh process that imports that
 revision's ``knowledge`` and ``geoplan`` (its own numba cache, keyed by content).  The
 processes alternate, before / after / before / ..., so that a change of the machine's speed
 during the run falls on both sides; the first round of each side compiles or loads its cache
@@ -22,6 +23,7 @@ of this file (the same on both sides):
 Printed per measure: the median of the counted rounds on each side, the after / before ratio
 of the medians (speeds: above 1 is faster after; times: below 1 is faster after), the mean
 per-round ratio with its standard error, and the load average before and after.
+``--measures mcts_mars,batch`` runs only those (the default is all five).
 """
 
 from __future__ import annotations
@@ -88,7 +90,8 @@ def _view_ms(root: Path, engine: str, views: int = 30, seed: int = 1) -> float:
     belief = new_belief(mission.model, mission.rows, mission.cols, engine=engine)
     rmap = RoverMap(mission.rows, mission.cols, mission.subgrid)
     agent = make_planner("random", mission, rngs["planner"])
-    budget, cpus = 10_000.0, []
+    budget = 10_000.0
+    cpus: list[float] = []
     while len(cpus) <= views:
         action = agent.plan(MissionState(mission, pose, budget, belief, rmap, len(cpus)))
         pose = apply_motion(pose, action.motion)
@@ -125,7 +128,7 @@ def _batch_rate(root: Path, n: int = 100_000, rocks: int = 4) -> float:
     return 3 * n / (time.process_time() - c)
 
 
-def child(root: Path) -> dict[str, float]:
+def child(root: Path, measures: list[str]) -> dict[str, float]:
     sys.path.insert(0, str(root))
     warnings.filterwarnings("ignore")
     from geoplan.mission import load_mission
@@ -134,13 +137,14 @@ def child(root: Path) -> dict[str, float]:
 
     if not Path(knowledge.__file__).resolve().is_relative_to(root.resolve()):
         raise SystemExit(f"imported {knowledge.__file__}, not the source at {root}")
-    return {
-        "mcts_mars": _mcts_rate(load_mission(root / "domains" / "mars")),
-        "mcts_plant": _mcts_rate(load_mission(root / "benchmarks" / "models" / "plant-mission.yaml")),
-        "view_tree": _view_ms(root, "tree"),
-        "view_cluster": _view_ms(root, "cluster"),
-        "batch": _batch_rate(root),
+    run = {
+        "mcts_mars": lambda: _mcts_rate(load_mission(root / "domains" / "mars")),
+        "mcts_plant": lambda: _mcts_rate(load_mission(root / "benchmarks" / "models" / "plant-mission.yaml")),
+        "view_tree": lambda: _view_ms(root, "tree"),
+        "view_cluster": lambda: _view_ms(root, "cluster"),
+        "batch": lambda: _batch_rate(root),
     }
+    return {name: run[name]() for name in measures}
 
 
 # -- the driver -----------------------------------------------------------------------------------
@@ -148,14 +152,17 @@ def export(rev: str, folder: Path) -> Path:
     """The tree of ``rev`` in ``folder`` (``git archive``); ``.`` is the working tree itself."""
     if rev == ".":
         return REPO
+    if Path(rev).is_dir():
+        return Path(rev).resolve()
     folder.mkdir(parents=True)
     archive = subprocess.run(["git", "-C", str(REPO), "archive", rev], check=True, capture_output=True).stdout
     subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
     return folder
 
 
-def run_child(root: Path) -> dict[str, float]:
-    out = subprocess.run([sys.executable, __file__, "--child", str(root)], check=True, capture_output=True, text=True)
+def run_child(root: Path, measures: list[str]) -> dict[str, float]:
+    out = subprocess.run([sys.executable, __file__, "--child", str(root), "--measures", ",".join(measures)],
+                         check=True, capture_output=True, text=True)
     return dict(json.loads(out.stdout.strip().splitlines()[-1]))
 
 
@@ -164,10 +171,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--before", help="git revision before the change")
     ap.add_argument("--after", default=".", help="git revision after it (default: the working tree)")
     ap.add_argument("--rounds", type=int, default=10, help="counted rounds (one more, first, is not counted)")
+    ap.add_argument("--measures", default=",".join(MEASURES), help="which measures, comma-separated (default: all)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    measures = [m for m in args.measures.split(",") if m]
+    unknown = sorted(set(measures) - set(MEASURES))
+    if unknown or not measures:
+        ap.error(f"--measures: unknown {', '.join(unknown) or '(none given)'}; choose from {', '.join(MEASURES)}")
     if args.child:
-        print(json.dumps(child(Path(args.child))))
+        print(json.dumps(child(Path(args.child), measures)))
         return
     if not args.before:
         ap.error("--before REV is required")
@@ -179,12 +191,13 @@ def main(argv: list[str] | None = None) -> None:
         got: dict[str, list[dict[str, float]]] = {"before": [], "after": []}
         for k in range(args.rounds + 1):
             for side in (("before", "after") if k % 2 == 0 else ("after", "before")):
-                m = run_child(roots[side])
+                m = run_child(roots[side], measures)
                 if k > 0:
                     got[side].append(m)
             print(f"  round {k}{' (not counted)' if k == 0 else ''} done, load {os.getloadavg()[0]:.2f}", flush=True)
     print(f"{'measure':14s} {'before':>12s} {'after':>12s} {'after/before':>13s}  per-round ratio")
-    for name, faster_up in MEASURES.items():
+    for name in measures:
+        faster_up = MEASURES[name]
         b = np.array([m[name] for m in got["before"]])
         a = np.array([m[name] for m in got["after"]])
         r = a / b
