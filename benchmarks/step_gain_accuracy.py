@@ -53,19 +53,11 @@ def grid_mission(folder: Path, n: int, budget: float):
 
 def step_differences(mission, planner: str, seed: int, engine: str) -> list[tuple[int, str, float, float]]:
     """(step, action, logged change, exact change) of every step of one mission that observed something."""
-    import geoplan.simulate
     from consistency import exact_entropy, tiled_evidence
     from geoplan.simulate import run_mission
-    from knowledge.inference import new_belief
 
     options = {"samples": 3} if planner == "greedy" else None
-    original = geoplan.simulate.new_belief
-    if engine != "auto":
-        geoplan.simulate.new_belief = lambda *a, **k: new_belief(*a, **{**k, "engine": engine})
-    try:
-        result = run_mission(mission, planner, seed=seed, options=options)
-    finally:
-        geoplan.simulate.new_belief = original
+    result = run_mission(mission, planner, seed=seed, options=options, engine=engine)
     n = mission.rows
     exact_prev, logged_prev = result.log["initial_entropy"], 0.0
     out = []
