@@ -33,7 +33,21 @@ brute-force enumeration (checked against pgmpy's variable elimination on the exp
   Kikuchi-type approximation that is exact at 2x2/3x3 too (one maximal window), so it is
   only informative on 4x4 worlds;
 * ``kikuchi`` parent-to-child generalised BP on the region graph of the maximal windows and all
-  their intersections (exact here on 4x4 worlds, but about 300 times the CPU of ``gbp``).
+  their intersections (exact here on 4x4 worlds, but about 300 times the CPU of ``gbp``);
+* ``block2``  (small clusters) loopy BP whose variables are 2x2 blocks of cells (81 states,
+  ``BlockBP``): priors per block, each unit's own mixture factor over the blocks its window
+  touches (four in the interior), its messages exact in closed form since the mixture is a
+  sum over the blocks; ``block2s`` the same blocks shifted by one cell, ``block2merged`` the
+  same blocks with one factor per host cell (the product of its units) whose messages come
+  from a subset-convolution DP (``block_product_messages``, checked against brute force);
+  ``block2m`` a diagnostic (odd sides' remainder merged into 2x3 and 3x3 blocks);
+* ``pairs``   (not in the default list) ``kikuchi``'s parent-to-child GBP on the maximal
+  windows (the ``maxscope`` tables), all 8-adjacent pairs and all cells, without the
+  windows' intersections: a valid region graph (counting numbers 1, -1/-3, +2/+10 for the
+  cells) but its messages run off (to -300 in log after two sweeps on the first step of the
+  first 4x4 world; damped 0.5 they settle on a degenerate fixed point with zero message
+  entries and marginals off by 0.66), so ``run_method`` raises.  Its large regions are the
+  3^9 windows anyway: it would only have made the separators small.
 
 Every approximation is run from the previous step's messages (as the engine's ``converge``)
 to a largest message change of 1e-10.  Prints, per method: steps compared, the largest step
@@ -49,6 +63,31 @@ maxscope, gbp and kikuchi none (exact there: one window covers the grid).  On th
 4x4 worlds (48 steps): plain 11 steps beyond 0.01 (max 0.0355), merged 7 (0.0258), maxscope
 0 (0.0062), gbp 0 (0.0009, 5.4 sweeps on average), kikuchi 0 (0.0000, 156 s CPU).  This is
 research for the engine, not engine code: docs/engine-accuracy.md says what it means for it.
+
+Measured 2026-12-25, the small-cluster question (``python benchmarks/proto_merged_bp.py
+--methods plain,gbp,block2,block2s,block2merged --seeds 20 --worlds4 5 --world-sizes 4,5``:
+CPU 64.5 s, wall 65.5 s, load average 1.74 at the start, 1.91/1.83/1.52 at the end; then
+``--no-missions --methods plain,gbp,block2,block2merged --worlds4 20 --world-sizes 4,5``:
+CPU 137.3 s, wall 135.7 s, load 1.91 at the start, 1.19/1.64/1.50 at the end).  Steps beyond
+0.01 bits (max step difference, mean; final-marginal error mean/max; sweeps mean):
+
+    run                   plain               gbp                 block2              block2merged
+    80 missions (520)     5 (.0181, .00031)   0 (.0000)           1 (.0110, .00012)   1 (.0113, .00009)
+    5 4x4 worlds (80)     14 (.0355, .00514)  0 (.0009, .00009)   0 (.0096, .00097)   0 (.0087, .00074)
+    5 5x5 worlds (125)    13 (.0618, .00421)  0 (.0066, .00030)   3 (.0481, .00240)   2 (.0269, .00171)
+    20 4x4 worlds (320)   65 (.0438, .00587)  0 (.0049, .00016)   1 (.0147, .00142)   1 (.0133, .00100)
+      final marg.         .00146/.0155, 7.8   .00004/.0011, 5.2   .00034/.0040, 6.0   .00026/.0034, 5.3
+    20 5x5 worlds (500)   61 (.0618, .00417)  0 (.0073, .00027)   19 (.0481, .00237)  8 (.0269, .00170)
+      final marg.         .00115/.0113, 7.5   .00009/.0019, 7.2   .00066/.0082, 6.7   .00048/.0054, 6.0
+
+(block2s, the shifted blocks: 4x4 11 steps beyond (.0349), 5x5 3 (.0138), the missions 2.)
+2x2 blocks cut plain BP's mean step difference by a factor 1.8-6 but do not keep every step
+within 0.01 bits: no small-cluster method tried here is enough; the 3^9 windows of gbp are.  CPU of the
+20-world run: plain 2.1 / 4.0 s, gbp 3.3 / 16.0 s, block2 2.6 / 7.4 s, block2merged 2.1 / 6.2 s
+(4x4 / 5x5).  Tables on a 40x40 grid: block2 400 blocks x 81 doubles (259 KB) plus, per unit,
+four messages of 81 (2.6 KB; one number each would do); block2merged the same beliefs plus
+four 81-state messages per host cell (1600 cells: 4.1 MB); gbp 1444 windows x 3^9 doubles
+(227 MB of potentials).
 """
 
 from __future__ import annotations
@@ -558,6 +597,194 @@ class ClusterGraphBP:
         return {(tuple(self.clusters[x].tolist()), tuple(self.clusters[y].tolist())): m for (x, y), m in self.msg.items()}
 
 
+def block_segments(n: int, layout: str) -> list[list[int]]:
+    """One axis of a block partition: ``block2`` {0,1}, {2,3}, ... (a last single row on an odd
+    side), ``block2s`` the same shifted by one ({0}, {1,2}, {3,4}, ...), ``block2m`` as block2
+    with an odd side's last row merged into the block before it ({..., {n-3, n-2, n-1}})."""
+    if layout == "block2s":
+        return [[0]] + [list(range(a, min(n, a + 2))) for a in range(1, n, 2)]
+    segs = [list(range(a, min(n, a + 2))) for a in range(0, n, 2)]
+    if layout == "block2m" and len(segs) > 1 and len(segs[-1]) == 1:
+        last = segs.pop()
+        segs[-1] = segs[-1] + last
+    return segs
+
+
+def block_product_messages(G: list[list[np.ndarray]], qs: list[np.ndarray]) -> list[np.ndarray]:
+    """Messages of F = prod_u sum_B G_uB(x_B) to each block B given the cavities q of the others
+    (unnormalised), by the subset convolution of :func:`dp_messages` with blocks as positions:
+    h_B(T) = E_{q_B}[prod_{u in T} G_uB], m_B(x) = sum_T prod_{u in T} G_uB(x) (*_{C != B} h_C)(U \\ T).
+    O(|B| 3^n + 2^n sum_B |X_B|) for n units."""
+    n, m = len(G), len(qs)
+    full = (1 << n) - 1
+    P = []
+    for a in range(m):
+        t = np.ones((1 << n, len(qs[a])))
+        for T in range(1, 1 << n):
+            low = (T & -T).bit_length() - 1
+            t[T] = t[T & (T - 1)] * G[low][a]
+        P.append(t)
+    h = [P[a] @ qs[a] for a in range(m)]
+    pairs_S, pairs_T = [], []
+    for S in range(1 << n):
+        T = S
+        while True:
+            pairs_S.append(S)
+            pairs_T.append(T)
+            if T == 0:
+                break
+            T = (T - 1) & S
+    pS, pT = np.array(pairs_S), np.array(pairs_T)
+
+    def conv(f, g):
+        return np.bincount(pS, weights=f[pT] * g[pS ^ pT], minlength=1 << n)
+
+    unit = np.zeros(1 << n)
+    unit[0] = 1.0
+    pre = [unit]
+    for a in range(m):
+        pre.append(conv(pre[-1], h[a]))
+    suf = [unit]
+    for a in range(m - 1, -1, -1):
+        suf.append(conv(suf[-1], h[a]))
+    suf = suf[::-1]
+    out = []
+    for a in range(m):
+        rest = conv(pre[a], suf[a + 1])
+        out.append((P[a] * rest[full ^ np.arange(1 << n)][:, None]).sum(axis=0))
+    return out
+
+
+class BlockBP:
+    """Loopy BP over 2x2 block super-variables (``block2``).
+
+    The grid's cells are partitioned into the blocks {2a, 2a+1} x {2b, 2b+1} (clipped at the
+    border, so an odd side gives 2x1, 1x2 and 1x1 blocks); a block's variable X_B is the joint
+    state of its cells' L (3^4 = 81 states).  The factor graph: one unary potential per block
+    (the product of its cells' priors) and, for each unit u, its own mixture factor exactly as
+    in ``plain``, f_u(L_N) = sum_j w_j g_u(L_j), now a factor of the blocks its window touches
+    (four at most, as a 3x3 window meets two block rows and two block columns).  Being a sum,
+    f_u splits over blocks, f_u(X) = sum_B G_uB(X_B) with G_uB(x_B) = sum_{j in N & B} w_j
+    g_u(x_j), so its sum-product message to block B given the cavities q_C of the others is
+    exact and cheap, without any table over the window:
+
+        m_{u->B}(x_B) ∝ G_uB(x_B) + sum_{C != B} E_{q_C}[G_uC]          O(|blocks of u| 3^4).
+
+    Everything inside one block is then exact (the short loops between the cells of a block
+    and two units that both touch it are absorbed into X_B); loops remain between blocks.
+    Sequential schedule, from the previous step's messages (keyed as ``plain``'s), to a
+    largest change of a normalised message of 1e-10; marginals of a cell from its block's
+    belief.  Memory: a belief of 3^4 per block and a message of 3^4 per (unit, block touched)
+    here, though each such message is G_uB plus a constant, so one number per (unit, block)
+    and the unit's (w, g) would do.
+
+    ``merge=True`` (``block2merged``): one factor per host cell, F_c = prod of its units'
+    mixtures (the ``merged`` factor), whose messages to its blocks are exact by
+    :func:`block_product_messages` (a message of 3^4 per (cell, block), no longer one number).
+    ``layout`` chooses the partition (:func:`block_segments`): ``block2``, ``block2s`` (shifted
+    by one cell) or ``block2m`` (an odd side's last row and column merged into the blocks
+    before them, so 5x5 gets 2x3 and 3x3 blocks: a diagnostic, not a small method).
+    """
+
+    def __init__(self, U: Units, init: dict | None = None, layout: str = "block2", merge: bool = False):
+        self.U = U
+        rows, cols = U.rows, U.cols
+        blocks: list[list[int]] = []
+        for rs in block_segments(rows, layout):
+            for cs in block_segments(cols, layout):
+                blocks.append([r * cols + c for r in rs for c in cs])
+        self.blocks = blocks
+        self.bid = np.empty(U.n, dtype=int)
+        self.pos = np.empty(U.n, dtype=int)
+        for b, cells in enumerate(blocks):
+            for p, i in enumerate(cells):
+                self.bid[i], self.pos[i] = b, p
+        # the cell states of every block state (K^m, m), first cell the slowest
+        self.states = [np.array(list(itertools.product(range(K), repeat=len(cells)))) for cells in blocks]
+        logp = np.log(U.prior)
+        self.unary = [logp[S].sum(axis=1) for S in self.states]
+        # per factor (a unit, or with ``merge`` all the units of one host cell): the blocks it
+        # touches and, per unit, G_uB over each of those blocks' states
+        self.factors: list[tuple[Any, list[int], list[list[np.ndarray]]]] = []
+        count: dict[tuple[int, float], int] = {}
+        groups: dict[Any, list] = {}
+        for c, idx, w, g in U.units:
+            if merge:
+                key: Any = ("c", c)
+            else:
+                kind = (c, round(float(w.max()), 6))
+                k = count.get(kind, 0)
+                count[kind] = k + 1
+                key = ("u", kind, k)
+            groups.setdefault(key, []).append((idx, w, g))
+        for key, us in groups.items():
+            bs = sorted({int(self.bid[j]) for idx, _, _ in us for j in idx.tolist()})
+            G = []
+            for idx, w, g in us:
+                per = []
+                for b in bs:
+                    t = np.zeros(len(self.states[b]))
+                    for j, wj in zip(idx.tolist(), w.tolist()):
+                        if self.bid[j] == b:
+                            t = t + wj * g[self.states[b][:, self.pos[j]]]
+                    per.append(t)
+                G.append(per)
+            self.factors.append((key, bs, G))
+        self.msg: list[list[np.ndarray]] = []
+        for key, bs, G in self.factors:
+            prev = None if init is None else init.get(key)
+            if prev is not None and len(prev) == len(bs) and all(
+                    len(p) == len(self.states[b]) for p, b in zip(prev, bs)):
+                self.msg.append([p.copy() for p in prev])
+            else:
+                self.msg.append([np.full(len(self.states[b]), 1.0 / len(self.states[b])) for b in bs])
+        self.logb = [u.copy() for u in self.unary]
+        for (_, bs, _), ms in zip(self.factors, self.msg):
+            for b, m in zip(bs, ms):
+                self.logb[b] += np.log(m)
+
+    def run(self, tol: float = 1e-10, max_iter: int = 2000, damping: float = 0.0):
+        for it in range(1, max_iter + 1):
+            change = 0.0
+            for (_, bs, G), ms in zip(self.factors, self.msg):
+                qs = []
+                for a, b in enumerate(bs):
+                    cav = self.logb[b] - np.log(ms[a])
+                    q = np.exp(cav - cav.max())
+                    qs.append(q / q.sum())
+                if len(G) == 1:  # one unit: m_B = G_B + sum_{C != B} E_qC[G_C]
+                    E = np.array([float(q @ t) for q, t in zip(qs, G[0])])
+                    tot = float(E.sum())
+                    news = [t + (tot - e) for t, e in zip(G[0], E)]
+                else:
+                    news = block_product_messages(G, qs)
+                for a, b in enumerate(bs):
+                    new = news[a] / news[a].sum()
+                    old = ms[a]
+                    if damping:
+                        new = np.exp((1 - damping) * np.log(new) + damping * np.log(old))
+                        new /= new.sum()
+                    change = max(change, float(np.abs(new - old).max()))
+                    self.logb[b] += np.log(new) - np.log(old)
+                    ms[a] = new
+            if change <= tol:
+                return it, True
+        return max_iter, False
+
+    def marginals(self) -> np.ndarray:
+        out = np.zeros((self.U.n, K))
+        for b, cells in enumerate(self.blocks):
+            p = np.exp(self.logb[b] - self.logb[b].max())
+            p /= p.sum()
+            S = self.states[b]
+            for a, i in enumerate(cells):
+                out[i] = np.bincount(S[:, a], weights=p, minlength=K)
+        return out
+
+    def state(self) -> dict:
+        return {key: [m.copy() for m in ms] for (key, _, _), ms in zip(self.factors, self.msg)}
+
+
 def grid_windows(rows: int, cols: int) -> list[frozenset]:
     """The maximal radius-1 windows of a grid (those inside no other window)."""
     windows = set()
@@ -566,6 +793,18 @@ def grid_windows(rows: int, cols: int) -> list[frozenset]:
             windows.add(frozenset(rr * cols + cc for rr in range(max(0, r - 1), min(rows, r + 2))
                                   for cc in range(max(0, c - 1), min(cols, c + 2))))
     return sorted((w for w in windows if not any(w < o for o in windows)), key=lambda w: sorted(w))
+
+
+def pair_regions(rows: int, cols: int) -> set[frozenset]:
+    """Every pair of 8-adjacent cells (sides and diagonals) of a grid."""
+    out = set()
+    for r in range(rows):
+        for c in range(cols):
+            for dr, dc in ((0, 1), (1, -1), (1, 0), (1, 1)):
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < rows and 0 <= cc < cols:
+                    out.add(frozenset((r * cols + c, rr * cols + cc)))
+    return out
 
 
 def _marg(t: np.ndarray, scope: tuple, sub: tuple) -> np.ndarray:
@@ -581,10 +820,15 @@ class KikuchiGBP:
     (prior of a cell, F_c) whose scope lies in it.  Messages m_{P->C}(x_C) in the log domain,
     damped (0.5) when undamped ones do not settle."""
 
-    def __init__(self, U: Units, init: dict | None = None, damping: float = 0.0, drop_zero: bool = True):
+    def __init__(self, U: Units, init: dict | None = None, damping: float = 0.0, drop_zero: bool = True,
+                 pairs: bool = False, close: bool = False):
         self.U, self.damping = U, damping
         regs = set(grid_windows(U.rows, U.cols))
-        while True:
+        # ``pairs``: the maximal windows, every pair of 8-adjacent cells, every cell (``close``
+        # also adds the windows' intersections, as ``kikuchi``: a check of the pair regions)
+        if pairs:
+            regs |= pair_regions(U.rows, U.cols) | {frozenset([i]) for i in range(U.n)}
+        while not pairs or close:
             new = {a & b for a in regs for b in regs if a != b and a & b} - regs
             if not new:
                 break
@@ -602,8 +846,12 @@ class KikuchiGBP:
         E = {R: self.desc[R] | {R} for R in self.regions}
         self.E = E
         factors = [((i,), np.log(U.prior)) for i in range(U.n)]
-        for c, (scope, t) in cell_tables(U).items():
-            factors.append((tuple(scope.tolist()), t))
+        if pairs:  # each F_c into one maximal window (maxscope): no region below a window holds one
+            for f in maxscope_factors(U):
+                factors.append((tuple(f.scope.tolist()), np.log(f.t)))
+        else:
+            for c, (scope, t) in cell_tables(U).items():
+                factors.append((tuple(scope.tolist()), t))
         self.factors = factors
         self.scope = {R: tuple(sorted(R)) for R in self.regions}
         self.logpsi = {}
@@ -679,15 +927,25 @@ class KikuchiGBP:
 
 def run_method(method: str, U: Units, init: dict | None, check=None):
     """Converged marginals of one method, from the previous step's messages; (marginals, state, sweeps)."""
-    if method == "kikuchi":
-        g = KikuchiGBP(U, init)
+    if method in ("kikuchi", "pairs"):
+        g = KikuchiGBP(U, init, pairs=method == "pairs")
         it, ok = g.run()
         if not ok:
-            g = KikuchiGBP(U, init, damping=0.5)
+            g = KikuchiGBP(U, init, damping=0.5, pairs=method == "pairs")
             it, ok = g.run()
             if not ok:
-                raise RuntimeError("parent-to-child GBP did not converge")
+                raise RuntimeError(f"parent-to-child GBP ({method}) did not converge")
         return g.marginals(), g.state(), it
+    if method in ("block2", "block2s", "block2m", "block2merged"):
+        layout, merge = ("block2", True) if method == "block2merged" else (method, False)
+        bb = BlockBP(U, init, layout=layout, merge=merge)
+        it, ok = bb.run()
+        if not ok:
+            bb = BlockBP(U, init, layout=layout, merge=merge)
+            it, ok = bb.run(damping=0.5, max_iter=5000)
+            if not ok:
+                raise RuntimeError("block BP did not converge")
+        return bb.marginals(), bb.state(), it
     if method == "gbp":
         cg = ClusterGraphBP(U, init)
         it, ok = cg.run()
@@ -706,7 +964,7 @@ def run_method(method: str, U: Units, init: dict | None, check=None):
     return bp.marginals(), bp.state(), it
 
 
-METHODS = ("plain", "merged", "maxscope", "gbp", "kikuchi")
+METHODS = ("plain", "merged", "maxscope", "block2", "block2merged", "gbp", "kikuchi")
 
 
 # ------------------------------------------------------------------ missions
