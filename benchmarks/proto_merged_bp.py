@@ -334,6 +334,36 @@ class TableFactor:
         return out / out.sum(axis=1, keepdims=True)
 
 
+def _leave_one_out(h: list[np.ndarray] | np.ndarray, n: int) -> list[np.ndarray]:
+    """For each position i, the subset convolution of every h_k but h_i (functions on the
+    subsets of n units, as arrays of length 2^n): prefix and suffix products, O(m 3^n)."""
+    pairs_S, pairs_T = [], []
+    for S in range(1 << n):  # the pairs (S, T subset of S)
+        T = S
+        while True:
+            pairs_S.append(S)
+            pairs_T.append(T)
+            if T == 0:
+                break
+            T = (T - 1) & S
+    pS, pT = np.array(pairs_S), np.array(pairs_T)
+
+    def conv(f: np.ndarray, g: np.ndarray) -> np.ndarray:
+        return np.bincount(pS, weights=f[pT] * g[pS ^ pT], minlength=1 << n)
+
+    m = len(h)
+    unit = np.zeros(1 << n)
+    unit[0] = 1.0
+    pre = [unit]
+    for k in range(m):
+        pre.append(conv(pre[-1], h[k]))
+    suf = [unit]
+    for k in range(m - 1, -1, -1):
+        suf.append(conv(suf[-1], h[k]))
+    suf = suf[::-1]  # suf[k] = conv of h_k .. h_{m-1}; suf[m] = unit
+    return [conv(pre[i], suf[i + 1]) for i in range(m)]
+
+
 def dp_messages(units: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]], scope: np.ndarray,
                 cav: np.ndarray) -> np.ndarray:
     """The messages of F_c = prod_u sum_j w_uj g_u(L_j) to each window cell, without its table.
@@ -361,33 +391,8 @@ def dp_messages(units: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]], sco
         low = (T & -T).bit_length() - 1
         P[:, T, :] = P[:, T & (T - 1), :] * (W[low][:, None] * G[low][None, :])
     h = np.einsum("mtk,mk->mt", P, cav)  # (m, 2^n)
-    # subset-convolution pairs (S, T subset of S)
-    pairs_S, pairs_T = [], []
-    for S in range(1 << n):
-        T = S
-        while True:
-            pairs_S.append(S)
-            pairs_T.append(T)
-            if T == 0:
-                break
-            T = (T - 1) & S
-    pS, pT = np.array(pairs_S), np.array(pairs_T)
-
-    def conv(f, g):
-        return np.bincount(pS, weights=f[pT] * g[pS ^ pT], minlength=1 << n)
-
-    unit = np.zeros(1 << n)
-    unit[0] = 1.0
-    pre = [unit]
-    for k in range(m):
-        pre.append(conv(pre[-1], h[k]))
-    suf = [unit]
-    for k in range(m - 1, -1, -1):
-        suf.append(conv(suf[-1], h[k]))
-    suf = suf[::-1]  # suf[k] = conv of h_k .. h_{m-1}; suf[m] = unit
     out = np.empty((m, K))
-    for i in range(m):
-        rest = conv(pre[i], suf[i + 1])  # every position but i
+    for i, rest in enumerate(_leave_one_out(h, n)):  # rest: the convolution of every position but i
         # m_i(l) = sum_T P[i][T](l) * rest(full \ T)
         out[i] = (P[i] * rest[full ^ np.arange(1 << n)][:, None]).sum(axis=0)
     return out / out.sum(axis=1, keepdims=True)
@@ -625,32 +630,8 @@ def block_product_messages(G: list[list[np.ndarray]], qs: list[np.ndarray]) -> l
             t[T] = t[T & (T - 1)] * G[low][a]
         P.append(t)
     h = [P[a] @ qs[a] for a in range(m)]
-    pairs_S, pairs_T = [], []
-    for S in range(1 << n):
-        T = S
-        while True:
-            pairs_S.append(S)
-            pairs_T.append(T)
-            if T == 0:
-                break
-            T = (T - 1) & S
-    pS, pT = np.array(pairs_S), np.array(pairs_T)
-
-    def conv(f, g):
-        return np.bincount(pS, weights=f[pT] * g[pS ^ pT], minlength=1 << n)
-
-    unit = np.zeros(1 << n)
-    unit[0] = 1.0
-    pre = [unit]
-    for a in range(m):
-        pre.append(conv(pre[-1], h[a]))
-    suf = [unit]
-    for a in range(m - 1, -1, -1):
-        suf.append(conv(suf[-1], h[a]))
-    suf = suf[::-1]
     out = []
-    for a in range(m):
-        rest = conv(pre[a], suf[a + 1])
+    for a, rest in enumerate(_leave_one_out(h, n)):
         out.append((P[a] * rest[full ^ np.arange(1 << n)][:, None]).sum(axis=0))
     return out
 
