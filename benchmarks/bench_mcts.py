@@ -1,9 +1,13 @@
 """MCTS benchmark: iterations per second at the paper's scale, on both engines, compiled.
 
-Run:  python benchmarks/bench_mcts.py [--iterations 100] [--seeds 3] [--python 20] [--mission]
+Run:  python benchmarks/bench_mcts.py [--iterations 100] [--seeds 3] [--rounds 11] [--python 20] [--mission]
 
 Each rate is measured on one core at the start of a budget-100 mission (3 seeds: start
-poses and planner streams of ``mission_rngs(seed)``; mean and max printed), next to:
+poses and planner streams of ``mission_rngs(seed)``; mean and max printed), in ``--rounds``
+rounds that measure the four compiled missions in turn, the order reversed every other round,
+so that a variant and its base run next to each other; the ratios printed are the median of
+the rounds' ratios (with their range), which this machine's changes of speed between runs
+move far less than the rates themselves.  The missions:
 
 - Mars (domains/mars, tree engine), the paper's 2-5 iterations per second (MATLAB) as a
   ratio, and the mean number of rocks per camera view (the rate means nothing without it);
@@ -83,13 +87,31 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--iterations", type=int, default=100)
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=11, help="rounds over the four compiled missions")
     ap.add_argument("--python", type=int, default=20, help="iterations of the Python-rollout baseline (0: skip)")
     ap.add_argument("--mission", action="store_true", help="also time one whole budget-100 Mars mission")
     args = ap.parse_args(argv)
     n, s = args.iterations, args.seeds
-    print(f"load before: {os.getloadavg()[0]:.2f} (1-minute average); {n} iterations, {s} seeds, one process")
+    print(f"load before: {os.getloadavg()[0]:.2f} (1-minute average); {n} iterations, {s} seeds, "
+          f"{args.rounds} rounds, one process")
     mars = load_mission(ROOT / "domains" / "mars")
-    r_mars = rates(mars, n, s)
+    plant = load_mission(ROOT / "benchmarks" / "models" / "plant-mission.yaml")
+    got: dict[str, list[tuple[list[float], list[float]]]] = {"mars": [], "mars_density": [], "plant": [],
+                                                              "plant_density": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        missions = {"mars": mars, "mars_density": load_mission(mars_density_mission(tmp)), "plant": plant,
+                    "plant_density": load_mission(ROOT / "benchmarks" / "models" / "plant-density-mission.yaml")}
+        for k in range(args.rounds):
+            for name in (list(missions) if k % 2 == 0 else list(missions)[::-1]):
+                got[name].append(rates(missions[name], n, s))
+
+    def pooled(name: str) -> tuple[list[float], list[float]]:
+        return [w for r in got[name] for w in r[0]], [c for r in got[name] for c in r[1]]
+
+    def ratio(a: str, b: str) -> str:
+        per_round = [float(np.mean(x[0]) / np.mean(y[0])) for x, y in zip(got[a], got[b])]
+        return f"{np.median(per_round):.2f}x (rounds {min(per_round):.2f}-{max(per_round):.2f})"
+
     rocks = []
     cam = mars.sensors["camera"]
     assert cam.footprint is not None
@@ -97,21 +119,17 @@ def main(argv: list[str] | None = None) -> None:
         pose = start_pose(mars, mission_rngs(seed)["start"])
         n_sub = len(footprint_subcells(pose, cam.footprint, mars.subgrid, mars.rows, mars.cols))
         rocks.append(n_sub * float(mars.model.plates["rock"].density.probability[0]))  # type: ignore[union-attr]
+    r_mars, r_plant = pooled("mars"), pooled("plant")
     rate = float(np.mean(r_mars[0]))
     print(f"MCTS, Mars (40x40, tree engine): {_fmt(r_mars)}; target >= 2,000 per second")
     print(f"  expected rocks per camera view: {np.mean(rocks):.1f}; paper (MATLAB) 2-5 per second -> ratio "
           f"{rate / 5:.1f}x to {rate / 2:.1f}x")
-    with tempfile.TemporaryDirectory() as tmp:
-        r_md = rates(load_mission(mars_density_mission(tmp)), n, s)
-    print(f"MCTS, Mars with the rock density given L (tree engine, compiled): {_fmt(r_md)}; "
-          f"Mars / this = {np.mean(r_mars[0]) / np.mean(r_md[0]):.2f}x (target <= 2x)")
-    plant = load_mission(ROOT / "benchmarks" / "models" / "plant-mission.yaml")
-    r_plant = rates(plant, n, s)
+    print(f"MCTS, Mars with the rock density given L (tree engine, compiled): {_fmt(pooled('mars_density'))}; "
+          f"Mars / this = {ratio('mars', 'mars_density')} (target <= 2x)")
     print(f"MCTS, two-parent plant model (40x40, general engine, compiled): {_fmt(r_plant)}; "
           "target >= 1,000 per second")
-    r_pd = rates(load_mission(ROOT / "benchmarks" / "models" / "plant-density-mission.yaml"), n, s)
-    print(f"MCTS, plant model with the density given S (general engine, compiled): {_fmt(r_pd)}; "
-          f"plant / this = {np.mean(r_plant[0]) / np.mean(r_pd[0]):.2f}x (target <= 2x)")
+    print(f"MCTS, plant model with the density given S (general engine, compiled): {_fmt(pooled('plant_density'))}; "
+          f"plant / this = {ratio('plant', 'plant_density')} (target <= 2x)")
     if args.python > 0:
         r_py = rates(plant, args.python, 1, compiled=False)
         print(f"baseline, the plant model with Python rollouts ({args.python} iterations, 1 seed): {_fmt(r_py)}; "
