@@ -143,7 +143,10 @@ def test_every_compiled_module_takes_njit_from_the_cache_module(path: str) -> No
 
 def test_the_rollout_and_the_update_compile_one_signature_each() -> None:
     """Callers pass the pose, budget and horizon as Python or numpy ints and floats, or leave
-    the horizon out: each further signature would be a compilation of its own."""
+    the horizon out: each further signature would be a compilation of its own.  (Other kinds of
+    mission, with a bare reading or a density given the target, compile their own signature of
+    the rollout; other tests in this process may have done so, so the signatures are compared
+    before and after.)"""
     import numpy as np
 
     from geoplan.mission import load_mission
@@ -159,8 +162,17 @@ def test_the_rollout_and_the_update_compile_one_signature_each() -> None:
     rng = np.random.default_rng(0)
     rest = (belief._S(), belief.plan.arrays, belief._W, belief.n_copies, rmap.searched, arr.geometry, arr.actions,
             arr.sensors, arr.density, arr.inst, arr.n_inst, arr.cell_unit, arr.scratch)
+    before = set(_rollout._play.signatures)
     _rollout.rollout([], 3, 4, 0, m.budget, rng, *rest)
+    mars = set(_rollout._play.signatures)
+    assert len(mars - before) <= 1
     _rollout.rollout(np.array([0]), np.int64(3), np.int32(4), 0, float(m.budget), rng, *rest, horizon=np.int64(2))
+    _rollout.rollout((1, 2), 3.0, 4, np.int16(0), np.float32(m.budget), rng, *rest, horizon=3)
+    assert set(_rollout._play.signatures) == mars
+    before = set(K.update_one.signatures)
     belief.update("U", (0, 0), "low")
-    assert len(_rollout._play.signatures) == 1
-    assert len(K.update_one.signatures) == 1
+    once = set(K.update_one.signatures)
+    assert len(once - before) <= 1
+    belief.update("U", (0, 1), np.array([0.2, 1.0, 0.5]))
+    belief.update("U", (1, 1), 0)
+    assert set(K.update_one.signatures) == once

@@ -219,10 +219,16 @@ def rollout(seq: np.ndarray | list[int], x: _Int, y: _Int, h: _Int, budget: _Flo
     budget to float) so that the compiled rollout has one signature whatever the caller
     passes (each further signature is a compilation of its own).
     """
+    # the paths a mission does not use are left out of the compiled code: ``bare`` (the root
+    # node read by a bare reading) and ``survey`` (the likelihood of a density given the
+    # target) are None then, and numba prunes the branches on them before compiling (one
+    # signature per kind of mission; the Mars mission compiles neither path)
+    bare = np.zeros(1, dtype=np.int64) if bool(np.any(sensors[6] == BARE)) else None
+    survey = None if density[1] else np.zeros(len(density[0]))
     return _play(np.ascontiguousarray(seq, dtype=np.int64), int(x), int(y), int(h), float(budget), rng,
                  tuple(S), tuple(P), tuple(W),
                  int(n_copies), searched, geometry, actions, sensors, density, inst, int(n_inst), cell_unit,
-                 scratch, int(horizon))
+                 scratch, bare, survey, int(horizon))
 
 
 @njit(cache=True)
@@ -230,7 +236,8 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
           state: tuple[Any, ...], plan: tuple[Any, ...], scratch_w: tuple[Any, ...], n_copies: int,
           searched: np.ndarray, geometry: tuple[Any, ...],
           actions: tuple[Any, ...], sensors: tuple[Any, ...], density: tuple[Any, ...], inst: tuple[Any, ...],
-          n_inst: int, cell_unit: np.ndarray, scratch: tuple[Any, ...], horizon: int) -> tuple[float, int, int]:
+          n_inst: int, cell_unit: np.ndarray, scratch: tuple[Any, ...], bare: np.ndarray | None,
+          survey: np.ndarray | None, horizon: int) -> tuple[float, int, int]:
     """The compiled :func:`rollout` (all arguments given, with fixed types; the belief's
     arrays as plain tuples, named here: see :mod:`knowledge.inference.kernels`)."""
     S, P, W = StateArrays(*state), PlanArrays(*plan), ScratchArrays(*scratch_w)
@@ -262,12 +269,10 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
     # the survey evidence of a density given the target (update_core writes ``ent``: saved)
     ent_dirty = np.zeros(n_cells, dtype=np.bool_)
     ent_sv = np.zeros(n_cells)
-    s_lik = np.zeros(prior.shape[0])
     s_one = np.ones(prior.shape[0])
     s_tmp = np.zeros(prior.shape[0])
     none = np.zeros(0, dtype=np.int64)
     none_l = np.zeros((0, lam.shape[2]))
-    root_node = np.zeros(1, dtype=np.int64)  # a bare reading reads the unit's root
     no_track = n_cells < 0  # False, typed as a plain bool
     pend = np.empty(nxt.shape[0], dtype=np.int64)  # copies a view reads, in order
     liks = W.liks
@@ -341,10 +346,11 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
         eps = 1e-9
         if kind[s] == LOCAL:
             t = utype[s]
-            if lkind[s] == BARE:
-                # a bare reading of a new copy's root: drawn, then folded in on the node.  A new
-                # copy is written out here and twice below: as an inlined helper (with the read)
-                # it cost a fifth of the speed (bench_mcts.py); keep the three in step
+            if bare is not None and lkind[s] == BARE:
+                # a bare reading of a new copy's root (``bare``, [0]): drawn, then folded in on
+                # the node.  A new copy is written out here and twice below: as an inlined
+                # helper (with the read) it cost a fifth of the speed (bench_mcts.py); keep the
+                # three in step
                 c = n_copies
                 n_copies += 1
                 copy_type[c] = t
@@ -359,7 +365,7 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                 _save(c, copy_type, copy_cell, P.type_kernel, P.win_idx, dirty, ev, zc, marg, ev0, zc0, marg0)
                 # the compiled update_one (with the signature Belief.update compiles) rather
                 # than an inlined update_copy: one less copy of the update to compile
-                K.update_one(c, none, none_l, root_node, liks[:1], state, plan, scratch_w, no_track)
+                K.update_one(c, none, none_l, bare, liks[:1], state, plan, scratch_w, no_track)
                 continue
             # the cell unit's channels, read like an instance in view
             c = cell_unit[t, cell]
@@ -517,9 +523,10 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
                                     break
                             pr = dens[l]
                         kc[q] = rng.binomial(n, pr) if pr > 0.0 else 0
-                        if not const:
+                        if survey is not None:  # not const
                             # a density given the target: the counts are evidence on it,
                             # p_l^k (1 - p_l)^(n - k), as Belief.survey folds them in
+                            s_lik = survey
                             kq = kc[q]
                             mx = -np.inf
                             for ll in range(Kc):
