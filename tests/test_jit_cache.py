@@ -167,7 +167,7 @@ def test_the_rollout_and_the_update_compile_one_signature_each() -> None:
     mars = set(_rollout._play.signatures)
     assert len(mars - before) <= 1
     _rollout.rollout(np.array([0]), np.int64(3), np.int32(4), 0, float(m.budget), rng, *rest, horizon=np.int64(2))
-    _rollout.rollout((1, 2), 3.0, 4, np.int16(0), np.float32(m.budget), rng, *rest, horizon=3)
+    _rollout.rollout([1, 2], np.int16(3), 4, np.int8(0), np.float32(m.budget), rng, *rest, horizon=3)
     assert set(_rollout._play.signatures) == mars
     before = set(K.update_one.signatures)
     belief.update("U", (0, 0), "low")
