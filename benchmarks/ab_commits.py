@@ -149,7 +149,8 @@ def child(root: Path, measures: list[str]) -> dict[str, float]:
 
 # -- the driver -----------------------------------------------------------------------------------
 def export(rev: str, folder: Path) -> Path:
-    """The tree of ``rev`` in ``folder`` (``git archive``); ``.`` is the working tree itself."""
+    """The tree of ``rev`` in ``folder`` (``git archive``); ``.`` is the working tree itself, and
+    a ``rev`` that names a folder is that folder, as it is."""
     if rev == ".":
         return REPO
     if Path(rev).is_dir():

@@ -96,11 +96,10 @@ def main(argv: list[str] | None = None) -> None:
           f"{args.rounds} rounds, one process")
     mars = load_mission(ROOT / "domains" / "mars")
     plant = load_mission(ROOT / "benchmarks" / "models" / "plant-mission.yaml")
-    got: dict[str, list[tuple[list[float], list[float]]]] = {"mars": [], "mars_density": [], "plant": [],
-                                                              "plant_density": []}
     with tempfile.TemporaryDirectory() as tmp:
         missions = {"mars": mars, "mars_density": load_mission(mars_density_mission(tmp)), "plant": plant,
                     "plant_density": load_mission(ROOT / "benchmarks" / "models" / "plant-density-mission.yaml")}
+        got: dict[str, list[tuple[list[float], list[float]]]] = {name: [] for name in missions}
         for k in range(args.rounds):
             for name in (list(missions) if k % 2 == 0 else list(missions)[::-1]):
                 got[name].append(rates(missions[name], n, s))

@@ -1,5 +1,8 @@
 """Prototype (research, not engine code): better local approximations than plain loopy BP on Mars.
 
+Why one file over 400 lines: every method is compared against the same exact answer on the
+same replayed evidence in one run, so the methods, the enumeration and the driver stay together.
+
 Run:  python benchmarks/proto_merged_bp.py [--seeds 20] [--sizes 2,3] [--planners random,greedy]
                                            [--worlds4 5] [--check-pgmpy 6] [--cache FILE]
 

@@ -70,8 +70,10 @@ class RolloutArrays:
     geometry: tuple[Any, ...]      # (rows, cols, subgrid, obstacles)
     actions: tuple[Any, ...]       # (turn, advance, sensor) per action
     sensors: tuple[Any, ...]       # (kind, cost, footprint (n, 3), unit type, channels (n, m), n_channels, local kind,
-    #                                 footprint offsets (n, 8, m, 5) and counts (n, 8): _coverage.footprint_offsets)
-    density: tuple[Any, ...]       # (per-state density (K,), constant?)
+    #                                 footprint offsets (n, 8, m, 5) and counts (n, 8): _coverage.footprint_offsets,
+    #                                 bare: the root node (1,) a bare reading reads, None if no sensor reads bare)
+    density: tuple[Any, ...]       # (per-state density (K,), constant?, survey: the likelihood buffer (K,) of the
+    #                                 counts as evidence, None if the density is constant)
     inst: tuple[Any, ...]          # (head (cells,), next, pos (n, 2), copy) : recognised instances by cell
     n_inst: int
     cell_unit: np.ndarray  # (types, cells) copy of each cell unit, -1 if none
@@ -201,8 +203,13 @@ def prepare(mission: Mission, belief: CompiledTreeBelief, rmap: RoverMap, spare:
         np.empty((min(span * span, n_cells), mission.subgrid ** 2, 2), dtype=np.int64),  # bucket
     )
     fpo, fpn = footprint_offsets(fp, mission.subgrid)
+    # the paths a mission cannot take are left out of the compiled rollout: ``bare`` and
+    # ``survey`` are None then, and numba prunes the branches on them before typing (one
+    # signature per kind of mission; see rollout)
+    bare = np.zeros(1, dtype=np.int64) if bool(np.any(lkind == BARE)) else None
+    survey = None if const else np.zeros(len(dens))
     return RolloutArrays((mission.rows, mission.cols, mission.subgrid, obstacles), (turn, adv, sens),
-                         (kind, cost, fp, utype, chans, nch, lkind, fpo, fpn), (dens, const),
+                         (kind, cost, fp, utype, chans, nch, lkind, fpo, fpn, bare), (dens, const, survey),
                          (head, nxt, pos, cop), len(known), cell_unit, scratch)
 
 
@@ -219,16 +226,13 @@ def rollout(seq: np.ndarray | list[int], x: _Int, y: _Int, h: _Int, budget: _Flo
     budget to float) so that the compiled rollout has one signature whatever the caller
     passes (each further signature is a compilation of its own).
     """
-    # the paths a mission does not use are left out of the compiled code: ``bare`` (the root
-    # node read by a bare reading) and ``survey`` (the likelihood of a density given the
-    # target) are None then, and numba prunes the branches on them before compiling (one
-    # signature per kind of mission; the Mars mission compiles neither path)
-    bare = np.zeros(1, dtype=np.int64) if bool(np.any(sensors[6] == BARE)) else None
-    survey = None if density[1] else np.zeros(len(density[0]))
+    # ``bare`` and ``survey`` (set by prepare, None for a path the mission cannot take) are
+    # passed on as arguments of their own: numba prunes a branch on a None argument before
+    # typing, not one on a tuple's element
     return _play(np.ascontiguousarray(seq, dtype=np.int64), int(x), int(y), int(h), float(budget), rng,
                  tuple(S), tuple(P), tuple(W),
                  int(n_copies), searched, geometry, actions, sensors, density, inst, int(n_inst), cell_unit,
-                 scratch, bare, survey, int(horizon))
+                 scratch, sensors[9], density[2], int(horizon))
 
 
 @njit(cache=True)
@@ -246,8 +250,8 @@ def _play(seq: np.ndarray, x: int, y: int, h: int, budget: float, rng: np.random
     prior = P.prior
     rows, cols, sub, obstacles = geometry
     turn, adv, sens = actions
-    kind, cost, fp, utype, chans, nch, lkind, fpo, fpn = sensors
-    dens, const = density
+    kind, cost, fp, utype, chans, nch, lkind, fpo, fpn, _ = sensors  # bare: an argument of its own
+    dens, const, _ = density  # survey: an argument of its own
     head, nxt, ipos, icopy = inst
     Kc = prior.shape[0]
     n_cells = rows * cols
