@@ -12,8 +12,10 @@ Run:  python benchmarks/measure_accuracy.py [--worlds N] [--sizes 2,3,4] [--mode
    ``geoplan.world.generate_world(regions=None)``, keeps 1-3 instances per cell, reads each
    instance once with all its readings and takes the cell readings (landcover's probe in a
    quarter of the cells), all drawn through the sensor CPTs; ``world_accuracy`` compares the
-   target marginals of the converged ``ClusterBelief`` (readings folded in instance by
-   instance, each update converged to 1e-6), of a refine from the prior (all evidence at
+   target marginals of the ``ClusterBelief`` a mission holds (exact on grids small enough
+   for the exact solver, docs/model.md section 8.7), of loopy BP's converged fixed point
+   (``exact=False``; readings folded in instance by instance, each update converged to
+   1e-6), of a refine from the prior (all evidence at
    once, tol 1e-9) and of a refine from random messages (``rng=default_rng(seed)``), and on
    Mars of the tree engine's ``Belief.refine()``, with pgmpy's variable elimination on
    ``TiledNetwork.to_pgmpy()``.  Reported per model and size: mean and max of |error| over
@@ -146,12 +148,14 @@ def world_table(models: list[str], sizes: list[int], worlds: int,
                 if res["gap"] > 1e-4:
                     odd.append((k, res["gap"], res))
                     continue
-                for eng in ("cluster", "prior", "random", "tree"):
+                for eng in ("held", "cluster", "prior", "random", "tree"):
                     if eng in res:
                         errs.setdefault(eng, []).append(res[eng])
             cpu, wall = _clock()
             n_ok = worlds - len(odd)
-            for eng, label in (("cluster", "ClusterBelief (mission belief, tol 1e-6)"),
+            held = ("ClusterBelief as missions hold it: exact" if res["exact"] else
+                    "ClusterBelief as missions hold it: loopy BP (too large to solve exactly)")
+            for eng, label in (("held", held), ("cluster", "ClusterBelief loopy BP (exact=False, tol 1e-6)"),
                                ("prior", "ClusterBelief refine from prior (tol 1e-9)"),
                                ("tree", "Belief.refine() (tree engine)")):
                 if eng not in errs:

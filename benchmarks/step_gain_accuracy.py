@@ -11,8 +11,9 @@ with 3 samples) with ``run_mission`` and, after every step that observed somethi
 the step's change of the logged gain (``information_gain`` of the log) with the change of the
 joint target entropy that pgmpy's variable elimination gives on the expanded network of the
 evidence so far (tests/consistency.py: ``tiled_evidence``, ``exact_entropy``).  ``--engines``
-names the belief engines the mission holds its belief on: ``auto`` (the tree engine on Mars),
-``cluster`` (the general engine).
+names the belief engines the mission holds its belief on: ``auto`` (as missions run: on these
+grids the general engine with its exact solver, docs/model.md section 8.7), ``tree`` (the tree
+engine, loopy BP), ``loopy`` (the general engine with the exact solver off).
 
 Prints, per size, planner and engine: missions, steps compared, the steps beyond the threshold
 and the seeds they are on, the largest difference (and where), the mean difference; then one
@@ -57,7 +58,8 @@ def step_differences(mission, planner: str, seed: int, engine: str) -> list[tupl
     from geoplan.simulate import run_mission
 
     options = {"samples": 3} if planner == "greedy" else None
-    result = run_mission(mission, planner, seed=seed, options=options, engine=engine)
+    kind, exact = {"loopy": ("cluster", False)}.get(engine, (engine, None))
+    result = run_mission(mission, planner, seed=seed, options=options, engine=kind, exact=exact)
     n = mission.rows
     exact_prev, logged_prev = result.log["initial_entropy"], 0.0
     out = []
@@ -77,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=20, help="missions per size, planner and engine (seeds 0 .. N-1)")
     ap.add_argument("--sizes", default="2,3", help="grid sides (budget 20 at 2, 14 at 3)")
     ap.add_argument("--planners", default="random,greedy")
-    ap.add_argument("--engines", default="auto", help="auto (the tree engine on Mars), cluster, or both")
+    ap.add_argument("--engines", default="auto", help="auto (as missions run: exact on these grids), tree, loopy (the general engine without "
+                    "its exact solver), comma-separated")
     ap.add_argument("--threshold", type=float, default=0.01, help="bits")
     args = ap.parse_args(argv)
     print(f"load average at start (1/5/15 min): {' '.join(f'{x:.2f}' for x in os.getloadavg())}, "

@@ -740,8 +740,11 @@ def world_accuracy(model: KnowledgeModel, ws: WorldScenario, seed: int, tree: bo
                    tol: float = 1e-9, plan: Any = None) -> dict[str, Any]:
     """Errors of the general engine's target marginals against VE on one drawn world.
 
-    Returns ``"cluster"``: |error| of every target state of every cell for the belief the
-    mission holds (readings folded in group by group, each update converged to 1e-6);
+    Returns ``"cluster"``: |error| of every target state of every cell for loopy BP's fixed
+    point (the general engine with its exact solver off; readings folded in group by group,
+    each update converged to 1e-6); ``"held"``: the same for the belief a mission holds
+    (exact where the grid is small enough, docs/model.md section 8.7; loopy BP elsewhere) and
+    ``"exact"``: whether that one was exact;
     ``"prior"``: the same after all the evidence is folded in at once (messages start from
     the prior) and refined to ``tol``; ``"random"``: that refine restarted from random
     messages (``rng=default_rng(seed)``); ``"gap"``: the largest difference between the two
@@ -756,10 +759,14 @@ def world_accuracy(model: KnowledgeModel, ws: WorldScenario, seed: int, tree: bo
     names = [node_name(t, (r, c)) for t in model.targets for r in range(size) for c in range(size)]
     exact = exact_marginals(ex.net, ex.evidence, names)
     out: dict[str, Any] = {}
-    seq = ClusterBelief(model, size, size, plan=plan)
+    seq = ClusterBelief(model, size, size, plan=plan, exact=False)
     _fill(seq, ws)
     out["cluster"] = _target_errors(model, seq, exact, size)
-    prior = ClusterBelief(model, size, size, plan=plan)
+    held = ClusterBelief(model, size, size, plan=plan)
+    _fill(held, ws)
+    out["held"] = _target_errors(model, held, exact, size)
+    out["exact"] = held.is_exact
+    prior = ClusterBelief(model, size, size, plan=plan, exact=False)
     with prior.deferred():
         _fill(prior, ws)
     res = prior.refine(tol=tol, max_iter=5000)

@@ -7,7 +7,9 @@ evidence, and nothing but evidence moves it.
    where loopy BP has two fixed points (a refine from the prior and one from random messages
    end more than 1e-4 apart); those are counted and reported.
 3. On 2x2 and 3x3 Mars missions each step's change of the logged information gain matches
-   exact inference (pgmpy variable elimination on the expanded network) within 0.01 bits;
+   exact inference (pgmpy variable elimination on the expanded network) within 0.01 bits: as
+   missions run (the general engine's exact solver, docs/model.md section 8.7) to 1e-8; with
+   loopy BP (the tree engine, or the exact solver off) within 0.01 bits on most missions, and
    the missions where loopy BP's own error exceeds that (benchmarks/step_gain_accuracy.py
    finds them) are strict xfails.
 4. The final gain and accuracy of ``mission.json`` equal those of a belief rebuilt from
@@ -65,12 +67,13 @@ def four(mars_pack: Path, tmp_path_factory: pytest.TempPathFactory) -> Mission:
 
 
 def on_engine(monkeypatch: pytest.MonkeyPatch, engine: str) -> None:
-    """Make ``run_mission`` hold its belief on ``engine`` ('auto' leaves it alone)."""
+    """Make ``run_mission`` hold its belief on ``engine`` ('auto' leaves it alone; 'loopy' is the
+    general engine without its exact solver)."""
     if engine != "auto":
         import geoplan.simulate
 
-        monkeypatch.setattr(geoplan.simulate, "new_belief",
-                            lambda *a, **k: new_belief(*a, **{**k, "engine": engine}))
+        extra = {"engine": "cluster", "exact": False} if engine == "loopy" else {"engine": engine}
+        monkeypatch.setattr(geoplan.simulate, "new_belief", lambda *a, **k: new_belief(*a, **{**k, **extra}))
 
 
 def options_for(planner: str) -> dict | None:
@@ -280,27 +283,31 @@ def test_reading_order_does_not_matter(four: Mission, source: str) -> None:
 
 # -- 3. exact inference, step by step ----------------------------------------------------------
 LOOPY_ERROR = pytest.mark.xfail(strict=True, reason=(
-    "loopy BP's own error (Mars pack 1.1.0): the converged fixed point (unique here: refines from random "
-    "messages end within 2e-10 of it, and both engines agree to 1e-10) is 0.002-0.005 from exact marginals and "
-    "overstates one step's gain by 0.010-0.018 bits. Of 20 seeds each (budget 20 at 2x2, 14 at 3x3; "
-    "benchmarks/step_gain_accuracy.py --engines auto,cluster), steps beyond 0.01 bits: tree engine 2x2 random 1 "
-    "(seed 12), 2x2 greedy 1 (12), 3x3 random 1 (8), 3x3 greedy 2 (8); general engine 2x2 random 1 (12), 2x2 "
-    "greedy 0, 3x3 random 1 (8), 3x3 greedy 2 (8); max 0.0181 (3x3 greedy seed 8 step 4, right90+camera: logs "
-    "+0.6211 bits, variable elimination gives +0.6030)"))
+    "loopy BP's own error (Mars pack 1.1.0), seen where the exact solver is switched off: the converged "
+    "fixed point (unique here: refines from random messages end within 2e-10 of it, and both engines agree to "
+    "1e-10) is 0.002-0.005 from exact marginals and overstates one step's gain by 0.010-0.018 bits. Of 20 seeds "
+    "each (budget 20 at 2x2, 14 at 3x3; benchmarks/step_gain_accuracy.py --engines tree,loopy), steps beyond "
+    "0.01 bits: tree engine 2x2 random 1 (seed 12), 2x2 greedy 1 (12), 3x3 random 1 (8), 3x3 greedy 2 (8); "
+    "general engine 2x2 random 1 (12), 2x2 greedy 0, 3x3 random 1 (8), 3x3 greedy 2 (8); max 0.0181 (3x3 "
+    "greedy seed 8 step 4, right90+camera: logs +0.6211 bits, variable elimination gives +0.6030)"))
 
 
 @pytest.mark.parametrize("n,planner,seed,engine", [
-    (2, "greedy", 0, "auto"), (2, "random", 1, "auto"), (2, "random", 2, "auto"), (3, "greedy", 0, "auto"),
-    (3, "random", 3, "auto"), (2, "greedy", 5, "cluster"), (3, "random", 7, "cluster"),
-    (3, "random", 6, "auto"), (3, "random", 6, "cluster"), (2, "greedy", 8, "auto"),
-    pytest.param(2, "random", 12, "auto", marks=LOOPY_ERROR), pytest.param(3, "greedy", 8, "auto", marks=LOOPY_ERROR),
-    pytest.param(3, "random", 8, "cluster", marks=LOOPY_ERROR)])
+    # the mission as it runs: on these grids the general engine, solved exactly
+    (2, "greedy", 0, "auto"), (2, "random", 12, "auto"), (2, "greedy", 12, "auto"), (3, "greedy", 8, "auto"),
+    (3, "random", 8, "auto"), (3, "random", 3, "auto"), (2, "mcts", 1, "auto"), (3, "mcts", 2, "auto"),
+    # loopy BP (the tree engine, or the general engine without its exact solver): within 0.01 bits on
+    # most missions, not all
+    (2, "random", 1, "tree"), (3, "greedy", 0, "tree"), (2, "greedy", 5, "loopy"), (3, "random", 7, "loopy"),
+    pytest.param(2, "random", 12, "tree", marks=LOOPY_ERROR), pytest.param(3, "greedy", 8, "tree", marks=LOOPY_ERROR),
+    pytest.param(3, "random", 8, "loopy", marks=LOOPY_ERROR)])
 def test_logged_gain_matches_exact_inference(mars_pack: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                              n: int, planner: str, seed: int, engine: str) -> None:
     mission = grid_mission(mars_pack, tmp_path, n, budget=20 if n == 2 else 14)
     on_engine(monkeypatch, engine)
     result = run_mission(mission, planner, seed=seed, options=options_for(planner))
-    assert result.belief.engine == ("tree" if engine == "auto" else engine)
+    assert result.belief.engine == ("tree" if engine == "tree" else "cluster")
+    assert result.belief.is_exact == (engine == "auto")
     model, steps = mission.model, result.log["steps"]
     h0 = result.log["initial_entropy"]
     tiled, ev = tiled_evidence(model, n, n, [])
@@ -317,7 +324,7 @@ def test_logged_gain_matches_exact_inference(mars_pack: Path, tmp_path: Path, mo
         exact_now = exact_entropy(tiled, ev)
         d = abs((logged - logged_prev) - (exact_prev - exact_now))
         worst = max(worst, d)
-        assert d <= 0.01, (f"step {i + 1} ({step['action']}): logged gain moved by {logged - logged_prev:.5f}, "
+        assert d <= (1e-8 if engine == "auto" else 0.01), (f"step {i + 1} ({step['action']}): logged gain moved by {logged - logged_prev:.5f}, "
                            f"exact inference by {exact_prev - exact_now:.5f} bits")
         exact_prev, logged_prev = exact_now, logged
     assert len([o for o in result.observations if o is not None]) >= 3

@@ -2,8 +2,9 @@
 
 On seeded 2 x 2 worlds drawn from each model of ``WORLD_MODELS`` (the Mars pack and the two
 benchmark models of benchmarks/models/: ``world_scenario`` in engine_strategies.py), the
-largest absolute error of the converged ``ClusterBelief``'s target marginals against pgmpy's
-variable elimination must stay within ``BOUNDS``.  Each bound is 1.5 times the largest error
+largest absolute error of loopy BP's converged fixed point (``ClusterBelief(exact=False)``)
+against pgmpy's variable elimination must stay within ``BOUNDS``, and the belief a mission
+holds there (exact inference: docs/model.md section 8.7) must equal it to 1e-9.  Each bound is 1.5 times the largest error
 that ``benchmarks/measure_accuracy.py`` measured over its 20 worlds at 2 x 2 (world seeds
 ``[2, 0..19]``; docs/engine-accuracy.md), rounded up; the worlds here use other seeds
 (``[2, 1000..1005]``).  A plan whose kernels are made sharper (the own cell's weight doubled)
@@ -57,6 +58,8 @@ def _worst(name: str, plan: ClusterPlan | None = None, seeds: range = SEEDS) -> 
         ws = world_scenario(model, 2, np.random.default_rng([2, k]), subgrid, p_cell)
         res = world_accuracy(model, ws, seed=k, plan=plan)
         gap = max(gap, res["gap"])
+        # the belief a mission holds on this 2 x 2 grid is exact inference (docs/model.md section 8.7)
+        assert res["exact"] and res["held"].max() <= 1e-9, (name, k, float(res["held"].max()))
         if res["cluster"].max() > worst:
             worst, at = float(res["cluster"].max()), k
     return worst, at, gap
@@ -80,7 +83,7 @@ def test_the_engine_keeps_the_fixed_point_it_reaches() -> None:
     model = knowledge.load(REPO / "domains" / "mars")
     riverbed = {"Z_colour": 2, "Z_size": 0, "Z_circularity": 2}
     crater = {"Z_colour": 1, "Z_size": 2, "Z_circularity": 0}
-    held = ClusterBelief(model, 2, 2)
+    held = ClusterBelief(model, 2, 2, exact=False)  # loopy BP (exact inference has one answer)
     for k in range(32):
         i = held.add_instance("rock", (0, 0))
         held.update_view((0, 0), riverbed if k % 2 == 0 else crater, instance=i)

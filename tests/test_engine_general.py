@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import knowledge
-from knowledge.errors import InferenceError
+from knowledge.errors import InferenceError, KnowledgeError
 from knowledge.inference import Belief, ClusterBelief, new_belief
 from knowledge.names import parse_node_name
 from oracle import enumerate_tiling, read_template
@@ -33,8 +33,8 @@ def _strip_kernels(generated: GeneratedModel) -> GeneratedModel:
     return GeneratedModel(yaml.safe_dump(data, sort_keys=False), data)
 
 
-def _belief_for(model, tiling, evidence) -> ClusterBelief:
-    b = ClusterBelief(model, tiling.rows, tiling.cols)
+def _belief_for(model, tiling, evidence, exact: bool | None = None) -> ClusterBelief:
+    b = ClusterBelief(model, tiling.rows, tiling.cols, exact=exact)
     for (plate, cell), n in sorted(tiling.instances.items()):
         b.add_instances(plate, cell, n)
     for (plate, cell), n in tiling.surveys.items():
@@ -75,6 +75,26 @@ def test_cluster_engine_equals_enumeration_without_kernels(generated: GeneratedM
     assert _compare(b, model, expected) <= TOL
 
 
+@SETTINGS
+@given(knowledge_models(), st.data())
+def test_cluster_engine_equals_enumeration_with_kernels_where_it_solves_exactly(generated: GeneratedModel,
+                                                                              data: st.DataObject) -> None:
+    """With kernels, on grids small enough for the exact solver (docs/model.md section 8.7),
+    every latent marginal, cell or instance, equals the enumeration to 1e-9."""
+    model = knowledge.loads(generated.text)
+    tiling, evidence = data.draw(tilings(generated), label="tiling and evidence")
+    expected = enumerate_tiling(read_template(generated.text), tiling, evidence)
+    if expected.p_evidence <= 1e-300:
+        with pytest.raises(InferenceError):
+            _belief_for(model, tiling, evidence)
+        return
+    b = _belief_for(model, tiling, evidence)
+    assert b.is_exact  # these grids are small
+    assert _compare(b, model, expected) <= TOL
+    assert abs(b.entropy() - sum(float(-(m[m > 0] * np.log2(m[m > 0])).sum())
+                                 for t in b.targets for m in b.marginals_flat(t))) <= 1e-9
+
+
 def _mars_like_evidence(b, rng, rows, cols):
     for r in range(rows):
         for c in range(cols):
@@ -89,7 +109,7 @@ def _mars_like_evidence(b, rng, rows, cols):
 def test_tree_and_cluster_engines_reach_the_same_fixed_point_on_mars(size: int) -> None:
     model = knowledge.load("domains/mars")
     rng1, rng2 = np.random.default_rng(size), np.random.default_rng(size)
-    tree, cluster = Belief(model, size, size), ClusterBelief(model, size, size)
+    tree, cluster = Belief(model, size, size), ClusterBelief(model, size, size, exact=False)
     _mars_like_evidence(tree, rng1, size, size)
     _mars_like_evidence(cluster, rng2, size, size)
     assert tree.refine(tol=1e-12, max_iter=5000).converged
@@ -167,8 +187,16 @@ def test_trial_restores_and_copy_is_independent() -> None:
 
 def test_new_belief_picks_the_engine() -> None:
     mars = knowledge.load("domains/mars")
-    assert isinstance(new_belief(mars, 2, 2), Belief)
-    assert isinstance(new_belief(mars, 2, 2, engine="cluster"), ClusterBelief)
+    assert isinstance(new_belief(mars, 5, 5), Belief)  # a tree template, too large to solve exactly
+    small = new_belief(mars, 3, 3)  # small enough: the general engine, exact (docs/model.md section 8.7)
+    assert isinstance(small, ClusterBelief) and small.is_exact
+    assert isinstance(new_belief(mars, 2, 2, exact=False), Belief)
+    assert not new_belief(mars, 2, 2, engine="cluster", exact=False).is_exact
+    assert not new_belief(mars, 5, 5).is_exact
+    with pytest.raises(InferenceError, match="does not fit a 5 x 5 grid"):
+        new_belief(mars, 5, 5, engine="cluster", exact=True)
+    with pytest.raises(KnowledgeError, match="tree engine does not solve exactly"):
+        new_belief(mars, 2, 2, engine="tree", exact=True)
 
 
 @pytest.mark.parametrize("engine", ["tree", "cluster"])

@@ -59,7 +59,9 @@ def _simulate(args: argparse.Namespace, out: Path, figures: list[str]) -> int:
 
         pack = Path(mission.source or resolve_mission_path(resolve_source(args.path))).parent
         observe = render_observer(Perception(load_perception(args.perception or pack, mission.model)))
-    result = run_mission(mission, args.planner, args.seed, options, progress, explain, observe, engine=args.engine)
+    engine, exact = ("cluster", False) if args.engine == "loopy" else (args.engine, None)
+    result = run_mission(mission, args.planner, args.seed, options, progress, explain, observe, engine=engine,
+                         exact=exact)
     if tty:
         print(file=sys.stderr)
     f = result.log["final"]
@@ -154,8 +156,10 @@ def add_commands(add: Add) -> None:
     sp.add_argument("--explain", action="store_true",
                     help="print each decision's root children (visits, mean reward, UCB) on stderr (mcts)")
     sp.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
-    sp.add_argument("--engine", choices=["auto", "tree", "cluster"], default="auto",
-                    help="belief engine: the tree engine where the knowledge fits it (auto), or the general one")
+    sp.add_argument("--engine", choices=["auto", "tree", "cluster", "loopy"], default="auto",
+                    help="belief engine: auto solves small grids exactly (the general engine) and takes the tree "
+                         "engine elsewhere where the knowledge fits it; tree; cluster (the general engine); loopy "
+                         "(the general engine, never exact)")
     sp.add_argument("--camera", choices=["ideal", "render"], default="ideal",
                     help="ideal: readings drawn from the sensor models (default); render: the camera renders "
                          "images and perception reads them (needs geoplan[perception])")

@@ -133,6 +133,12 @@ class TreeState(GridViews):
     def targets(self) -> list[str]:
         return [self.plan.target]
 
+    @property
+    def is_exact(self) -> bool:
+        """Whether the belief is exact inference: here only on a model without kernels (the tree
+        engine is loopy BP wherever kernels close loops; docs/model.md section 8.7)."""
+        return int((self.plan.win_idx >= 0).sum(axis=2).max()) <= 1
+
     def marginals_flat(self, target: str | None = None) -> np.ndarray:
         """Marginals of the target, shape (rows * cols, K)."""
         if target not in (None, self.plan.target):

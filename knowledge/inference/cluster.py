@@ -258,14 +258,15 @@ class ClusterBelief(ClusterSampling, ClusterSurveys):
         p = self.plan
         if variable in p.cvars:
             v = p.var_index(variable)
-            return np.bincount(p.cdec[v], weights=self.bel[self._flat(cell)], minlength=int(p.ccard[v]))
+            return np.bincount(p.cdec[v], weights=self._bel_view()[self._flat(cell)], minlength=int(p.ccard[v]))
         var = self.model.variables.get(variable)
         if var is None:
             raise InferenceError(f"unknown variable '{variable}' of '{self.model.name}'")
         if var.plate != CELL and variable in p.plates[var.plate].ivars:
             pp = p.plates[var.plate]
             i = self._instance_id(var.plate, cell, instance, variable)
-            post = self._instance_posterior(var.plate, i)
+            post = self._exact_instance(var.plate, i) if self._xsolver is not None and not self._in_trial else \
+                self._instance_posterior(var.plate, i)
             v = pp.ivars.index(variable)
             return np.bincount(pp.idec[v], weights=post, minlength=int(pp.icard[v]))
         raise InferenceError(f"'{variable}' has no marginal in the belief (it is a reading; ask for the "

@@ -95,6 +95,8 @@ class ClusterJournal(ClusterState):
         if self._in_trial:
             raise InferenceError("trials do not nest; copy() the belief instead")
         snap = self._take()
+        if self._xsolver is not None:  # gains inside are changes of the engine's own belief (entropy)
+            self._anchor = (self.entropy(), float(self.ent.sum()))
         self._in_trial = True
         self._local = bool(local)
         try:
@@ -149,6 +151,8 @@ class ClusterJournal(ClusterState):
         new._pending = []
         new._snap, new._deferred, new._in_trial, new._local, new._moved, new._view = None, 0, False, False, [], None
         new._scratch()
+        if self._xsolver is not None:
+            new._xsolver = type(self._xsolver)(self._xsolver.layout, dict(self._xsolver.tables))
         return new
 
     # -- saving ------------------------------------------------------------------------------

@@ -64,6 +64,14 @@ class ClusterSampling(ClusterState):
         post = pred * np.exp(self._lam[plate][i])
         return cast("np.ndarray", post / post.sum())
 
+    def _exact_instance(self, plate: str, i: int) -> np.ndarray:
+        """The exact posterior of an instance (docs/model.md section 8.7), shape (Ki,)."""
+        pp = self.plan.plates[plate]
+        solver = self._xsolver
+        assert solver is not None
+        self._exact_now()
+        return solver.instance_posterior(self, self._inst_f[plate][i], pp.psi, pp.par, self._lam[plate][i])
+
     def _cavity_product(self, c: int, f: int, slot: int) -> np.ndarray:
         p = self.plan
         out = np.zeros(p.kc)

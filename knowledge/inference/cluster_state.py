@@ -30,6 +30,7 @@ import numpy as np
 from ..errors import InferenceError, KnowledgeError
 from ..language import KnowledgeModel
 from . import cluster_kernels as _ck
+from .cluster_exact import ExactViews
 from .cluster_plan import ClusterPlan, compile_cluster_plan
 from .grid import GridViews
 from .interface import Cell, Reading
@@ -73,16 +74,18 @@ class ImpossibleEvidence(InferenceError):
     """Evidence of probability zero met while propagating (the belief is left as it was)."""
 
 
-class ClusterState(GridViews):
+class ClusterState(ExactViews, GridViews):
     """The factor graph and registry of a general-engine belief, and the views of them (see the
     module docstring; the parameters are those of :class:`~knowledge.inference.cluster.ClusterBelief`)."""
 
     engine = "cluster"
 
     def __init__(self, model: KnowledgeModel, rows: int, cols: int, capacity: int = 256,
-                 plan: ClusterPlan | None = None, tol: float = 1e-6, trial_tol: float = 1e-4) -> None:
+                 plan: ClusterPlan | None = None, tol: float = 1e-6, trial_tol: float = 1e-4,
+                 exact: bool | None = None) -> None:
         self.model = model
         self.plan = plan if plan is not None else cluster_plan_for(model, rows, cols)
+        self._exact_init(exact)
         self.tol = float(tol)
         self.trial_tol = float(trial_tol)
         self.max_sweeps = 200
@@ -170,15 +173,16 @@ class ClusterState(GridViews):
     @property
     def target(self) -> str:
         """The first target (see :attr:`targets` for all of them)."""
-        return cast(str, self.plan.targets[0])
+        return str(self.plan.targets[0])
 
     def _var_marg(self, name: str) -> np.ndarray:
         p = self.plan
         v = p.var_index(name)
         k = int(p.ccard[v])
         out = np.zeros((p.n_cells, k))
+        bel = self._bel_view()
         for s in range(k):
-            out[:, s] = self.bel[:, p.cdec[v] == s].sum(axis=1)
+            out[:, s] = bel[:, p.cdec[v] == s].sum(axis=1)
         return out
 
     @property

@@ -13,10 +13,12 @@ from ..errors import KnowledgeError
 from ..language import KnowledgeModel
 from .belief import Belief
 from .cluster import ClusterBelief
+from .cluster_exact import MAX_ENTRIES, exact_fits, exact_layout, joint_entries
 from .cluster_plan import cluster_unsupported_reason
+from .cluster_state import cluster_plan_for
 from .plan import unsupported_reason
 
-__all__ = ["new_belief", "engine_for", "AnyBelief", "ENGINES"]
+__all__ = ["new_belief", "engine_for", "exact_on", "AnyBelief", "ENGINES"]
 
 AnyBelief = Union[Belief, ClusterBelief]
 ENGINES = ("auto", "tree", "cluster")
@@ -42,8 +44,31 @@ def engine_for(model: KnowledgeModel, engine: str = "auto") -> str:
     return engine
 
 
-def new_belief(model: KnowledgeModel, rows: int, cols: int, engine: str = "auto", capacity: int = 1024) -> AnyBelief:
-    """A belief over ``model`` tiled on ``rows`` x ``cols``, on the engine that fits (see :func:`engine_for`)."""
-    if engine_for(model, engine) == "tree":
+def exact_on(model: KnowledgeModel, rows: int, cols: int) -> bool:
+    """Whether the general engine solves ``model`` on ``rows`` x ``cols`` exactly (docs/model.md
+    section 8.7): kernels close loops, and the exact computation fits the grid."""
+    if cluster_unsupported_reason(model) is not None:
+        return False
+    if joint_entries(cluster_plan_for(model, 1, 1), rows * cols) > MAX_ENTRIES:
+        return False  # decided without compiling the grid's plan
+    plan = cluster_plan_for(model, rows, cols)
+    return bool(exact_layout(plan).link_vars) and exact_fits(plan)
+
+
+def new_belief(model: KnowledgeModel, rows: int, cols: int, engine: str = "auto", capacity: int = 1024,
+               exact: bool | None = None) -> AnyBelief:
+    """A belief over ``model`` tiled on ``rows`` x ``cols``, on the engine that fits (see :func:`engine_for`).
+
+    ``exact`` (general engine): None solves exactly where the grid is small enough and takes
+    loopy belief propagation elsewhere, True requires exact inference, False never uses it.
+    With ``engine="auto"`` a grid the general engine solves exactly takes the general engine
+    (the tree engine is loopy BP throughout)."""
+    chosen = engine_for(model, engine)
+    if engine == "auto" and chosen == "tree" and exact is not False and exact_on(model, rows, cols):
+        chosen = "cluster"
+    if chosen == "tree":
+        if exact:
+            raise KnowledgeError("the tree engine does not solve exactly; use engine='cluster' (or 'auto') with "
+                                 "exact=True")
         return Belief(model, rows, cols, capacity=capacity)
-    return ClusterBelief(model, rows, cols, capacity=capacity)
+    return ClusterBelief(model, rows, cols, capacity=capacity, exact=exact)

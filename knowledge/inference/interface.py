@@ -79,6 +79,10 @@ class PlannerBelief(Protocol):
     def targets(self) -> list[str]:
         """Every target variable: the ones whose joint entropy a mission reduces."""
 
+    @property
+    def is_exact(self) -> bool:
+        """Whether the belief reported is exact inference (docs/model.md section 8.7)."""
+
     # -- views -------------------------------------------------------------------------------
     def entropy(self) -> float:
         """Joint entropy of the targets in bits (the sum of their marginal entropies)."""
