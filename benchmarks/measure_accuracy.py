@@ -28,8 +28,9 @@ Run:  python benchmarks/measure_accuracy.py [--worlds N] [--sizes 2,3,4] [--mode
    tests/test_engine_kernels.py).
 4. (``--part bistable``) A constructed case with two fixed points: Mars 2x2, 2n rocks in
    cell (0, 0), half read as typical of one location type and half of another; the fixed
-   point the engine keeps (readings folded in one rock at a time), the one refines from
-   random messages reach, and exact inference.
+   point loopy BP keeps (``exact=False``, readings folded in one rock at a time), the one
+   refines from random messages reach, exact inference, and the error of the belief a
+   mission holds on this grid (exact: docs/model.md section 8.7).
 3. (``--part bnlearn``) bnlearn networks: generic ``loopy_bp`` against variable
    elimination (bounds of tests/test_engine_loopy_bnlearn.py).
 
@@ -120,6 +121,11 @@ def _timing(start: tuple[float, float]) -> str:
     return f"CPU {cpu - start[0]:.1f} s, wall {wall - start[1]:.1f} s, load average (1/5/15 min) {load}"
 
 
+def _num(x: float, digits: int) -> str:
+    """``digits`` decimals, or two significant digits where that would show 0 (exact inference)."""
+    return f"{x:.{digits}f}" if x >= 10.0 ** -digits or x == 0 else f"{x:.1e}"
+
+
 def world_table(models: list[str], sizes: list[int], worlds: int,
                 instances: tuple[int, int] = (1, 3)) -> list[str]:
     """The drawn-world measurement (part 1): one row per model and size."""
@@ -162,8 +168,8 @@ def world_table(models: list[str], sizes: list[int], worlds: int,
                     continue
                 allv = np.concatenate(errs[eng])
                 per_max = np.array([e.max() for e in errs[eng]])
-                lines.append(f"| {name} | {size}x{size} | {n_ok} | {size * size} | {label} | {allv.mean():.5f} "
-                             f"| {allv.max():.4f} | {per_max.mean():.4f} | {cpu - start[0]:.1f} "
+                lines.append(f"| {name} | {size}x{size} | {n_ok} | {size * size} | {label} | {_num(allv.mean(), 5)} "
+                             f"| {_num(allv.max(), 4)} | {_num(per_max.mean(), 4)} | {cpu - start[0]:.1f} "
                              f"| {wall - start[1]:.1f} |")
             for k, gap, res in odd:
                 bistable.append(f"| {name} | {size}x{size} | {k} | {gap:.4f} | {res['prior'].max():.4f} "
@@ -198,8 +204,9 @@ def bistable_table(restarts: int) -> list[str]:
 
     model = knowledge.load(ROOT / "domains" / "mars")
     cells = [(r, c) for r in range(2) for c in range(2)]
-    lines = ["| rocks | types | exact P(L(0,0)) | engine (kept) | other fixed point | restarts reaching it "
-             "| max error kept | max error other |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| rocks | types | exact P(L(0,0)) | loopy BP (kept) | other fixed point | restarts reaching it "
+             "| max error kept | max error other | max error as missions hold it (exact) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     fmt = lambda v: "(" + ", ".join(f"{x:.3f}" for x in v) + ")"  # noqa: E731
     for n in (2, 4, 6, 8, 12, 16):
         for a, b in (("desert", "riverbed"), ("desert", "crater"), ("riverbed", "crater")):
@@ -210,10 +217,12 @@ def bistable_table(restarts: int) -> list[str]:
                 sc.events += [Read(z, (0, 0), k, v) for z, v in mix[k % 2].items()]
             ex = expand(model, sc)
             exact = exact_marginals(ex.net, ex.evidence, [node_name("L", c) for c in cells])
-            held = ClusterBelief(model, 2, 2)
+            held = ClusterBelief(model, 2, 2, exact=False)  # loopy BP; as missions hold it, 2 x 2 is exact
+            mission = ClusterBelief(model, 2, 2)
             for k in range(2 * n):
-                i = held.add_instance("rock", (0, 0))
-                held.update_view((0, 0), mix[k % 2], instance=i)
+                for bel in (held, mission):
+                    i = bel.add_instance("rock", (0, 0))
+                    bel.update_view((0, 0), mix[k % 2], instance=i)
             held.refine(tol=1e-10, max_iter=5000)
             err = lambda bel: max(float(np.abs(bel.marginal("L", c) - exact[node_name("L", c)]).max())  # noqa: E731
                                   for c in cells)
@@ -226,7 +235,8 @@ def bistable_table(restarts: int) -> list[str]:
             lines.append(f"| {2 * n} | {a}/{b} | {fmt(exact[node_name('L', (0, 0))])} "
                          f"| {fmt(held.marginal('L', (0, 0)))} "
                          f"| {fmt(other.marginal('L', (0, 0))) if other is not None else '-'} | {hits}/{restarts} "
-                         f"| {err(held):.3f} | {err(other) if other is not None else float('nan'):.3f} |")
+                         f"| {err(held):.3f} | {err(other) if other is not None else float('nan'):.3f} "
+                         f"| {err(mission):.1e} |")
     return lines
 
 

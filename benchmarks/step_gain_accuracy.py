@@ -7,7 +7,7 @@ Issue 8's acceptance line: "on 2x2 and 3x3 Mars missions, each step's change in 
 matches exact inference within 0.01 bits".  For each grid side n, planner and seed 0 .. N-1,
 plays the n x n Mars mission of tests/test_belief_consistency.py (``grid_mission``: 10 x 10
 sub-cells per cell, the scaled-down camera footprint, budget 20 at 2x2 and 14 at 3x3; Greedy
-with 3 samples) with ``run_mission`` and, after every step that observed something, compares
+with 3 samples, MCTS with 20 iterations) with ``run_mission`` and, after every step that observed something, compares
 the step's change of the logged gain (``information_gain`` of the log) with the change of the
 joint target entropy that pgmpy's variable elimination gives on the expanded network of the
 evidence so far (tests/consistency.py: ``tiled_evidence``, ``exact_entropy``).  ``--engines``
@@ -52,12 +52,17 @@ def grid_mission(folder: Path, n: int, budget: float):
     return load_mission(path)
 
 
+def _num(x: float) -> str:
+    """Four decimals, or two significant digits below 1e-4 (exact inference's rounding)."""
+    return f"{x:.4f}" if x >= 1e-4 or x == 0 else f"{x:.1e}"
+
+
 def step_differences(mission, planner: str, seed: int, engine: str) -> list[tuple[int, str, float, float]]:
     """(step, action, logged change, exact change) of every step of one mission that observed something."""
     from consistency import exact_entropy, tiled_evidence
     from geoplan.simulate import run_mission
 
-    options = {"samples": 3} if planner == "greedy" else None
+    options = {"samples": 3} if planner == "greedy" else {"iterations": 20} if planner == "mcts" else None
     kind, exact = {"loopy": ("cluster", False)}.get(engine, (engine, None))
     result = run_mission(mission, planner, seed=seed, options=options, engine=kind, exact=exact)
     n = mission.rows
@@ -113,12 +118,12 @@ def main(argv: list[str] | None = None) -> int:
                     n_beyond = sum(d > args.threshold for d in diffs)
                     mean = sum(diffs) / len(diffs) if diffs else float("nan")
                     lines.append(f"| {n}x{n} | {planner} | {engine} | {args.seeds} | {len(diffs)} | {n_beyond} "
-                                 f"| {', '.join(map(str, seeds)) or '-'} | {worst:.4f} | {at} | {mean:.5f} |")
-                    print(f"  {n}x{n} {planner} {engine}: max {worst:.4f}, {n_beyond} beyond "
+                                 f"| {', '.join(map(str, seeds)) or '-'} | {_num(worst)} | {at} | {_num(mean)} |")
+                    print(f"  {n}x{n} {planner} {engine}: max {_num(worst)}, {n_beyond} beyond "
                           f"(wall {time.perf_counter() - wall0:.0f} s)", file=sys.stderr, flush=True)
     print("Each step's change of the logged gain against variable elimination\n")
     print("\n".join(lines))
-    print(f"\nLargest difference: {overall:.4f} bits; steps beyond {args.threshold} bits: {len(beyond)}")
+    print(f"\nLargest difference: {_num(overall)} bits; steps beyond {args.threshold} bits: {len(beyond)}")
     if beyond:
         print("\n".join(beyond))
     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
