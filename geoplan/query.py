@@ -176,7 +176,8 @@ def _compact_query(model: KnowledgeModel, tiled: TiledNetwork | None, evidence: 
 
     rows, cols = grid if grid is not None else (1, 1)
     check_belief_memory(model, rows, cols)
-    belief = new_belief(model, rows, cols)
+    # loopy: belief propagation even where the grid is small enough to solve exactly
+    belief = new_belief(model, rows, cols, exact=False if engine == "loopy" else None)
     if tiled is not None:
         for (plate, cell), n in tiled.instances.items():
             while belief.n_instances(plate, cell) < n:

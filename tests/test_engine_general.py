@@ -273,3 +273,62 @@ def test_an_impossible_batch_on_the_general_engine_raises_an_inference_error_and
     with pytest.raises(InferenceError, match="probability zero"):
         b.update_many("F_colour", [(0, 0), (0, 0)], np.array([0, 2]), instances=[i, i])
     assert all(np.array_equal(v, b.to_arrays()[k]) for k, v in before.items())
+
+
+def _mars_exact_belief(seed: int = 3, size: int = 3, exact: bool | None = None) -> ClusterBelief:
+    b = ClusterBelief(knowledge.load("domains/mars"), size, size, exact=exact)
+    _mars_like_evidence(b, np.random.default_rng(seed), size, size)
+    return b
+
+
+def test_the_exact_belief_is_consistent_copied_saved_and_anchored_in_trials() -> None:
+    """docs/model.md section 8.7: on a small grid the belief is exact inference, so a flat
+    reading changes nothing, the order of readings does not matter, copies are independent,
+    a saved belief comes back the same (and a loopy one stays loopy), and inside a trial the
+    entropy moves only with the engine's own belief."""
+    b = _mars_exact_belief()
+    assert b.is_exact
+    h0, m0 = b.entropy(), b.target_marginals().copy()
+    assert b.update("Z_colour", (1, 1), [1.0, 1.0, 1.0], instance=0) == 0.0
+    assert b.entropy() == h0 and np.array_equal(b.target_marginals(), m0)
+    # another order of the same readings: the same exact answer
+    model = knowledge.load("domains/mars")
+    rng = np.random.default_rng(3)
+    reads = []
+    for r in range(3):
+        for c in range(3):
+            for _ in range(int(rng.integers(1, 4))):
+                reads.append(((r, c), {"Z_colour": int(rng.integers(3)), "Z_size": int(rng.integers(3)),
+                                       "Z_circularity": int(rng.integers(3))}))
+            reads.append(((r, c), {"U": int(rng.integers(3))}))
+    other = ClusterBelief(model, 3, 3)
+    order = np.random.default_rng(9).permutation(len(reads))
+    ids: dict[int, int] = {}
+    for k in order:
+        cell, view = reads[int(k)]
+        if "U" in view:
+            other.update("U", cell, view["U"])
+        else:
+            ids[int(k)] = other.add_instance("rock", cell)
+            other.update_view(cell, view, instance=ids[int(k)])
+    assert np.abs(other.target_marginals() - m0).max() < 1e-10
+    # copies are independent
+    c = b.copy()
+    c.update("U", (0, 0), 2)
+    assert np.array_equal(b.target_marginals(), m0) and not np.allclose(c.target_marginals(), m0)
+    # saving
+    back = ClusterBelief.from_arrays(model, b.to_arrays())
+    assert back.is_exact and np.abs(back.target_marginals() - m0).max() < 1e-12
+    assert np.abs(back.marginal("R", (2, 2), 0) - b.marginal("R", (2, 2), 0)).max() < 1e-12
+    loopy = _mars_exact_belief(exact=False)
+    assert not ClusterBelief.from_arrays(model, loopy.to_arrays()).is_exact
+    # trials: the entropy is anchored at the exact one and moves with the engine's own belief
+    with b.trial():
+        assert b.entropy() == h0
+        b.update("Z_colour", (1, 1), [1.0, 1.0, 1.0], instance=0)
+        assert b.entropy() == h0
+        inside = b.update("U", (1, 1), 0)
+        assert inside != 0.0 and abs(b.entropy() - (h0 + inside)) < 1e-12
+    assert b.entropy() == h0
+    # the loopy belief of the same evidence is not the exact one
+    assert np.abs(loopy.target_marginals() - m0).max() > 1e-4

@@ -177,7 +177,8 @@ def add_commands(add: Add) -> None:
     sp.add_argument("--json", action="store_true", help='print {"VAR": {"state": probability}}')
     sp.add_argument("--engine", choices=["exact", "loopy", "online"], default="exact",
                     help="exact: pgmpy variable elimination (default); loopy: loopy belief propagation; "
-                         "online: the planners' online engine, evidence folded in the order given")
+                         "online: the belief a mission holds (exact on grids small enough, docs/model.md section 8.7), "
+                         "evidence folded in the order given")
 
     sp = add("import", cmd_import, "convert a BIF, XMLBIF, NET or UAI network into a knowledge file")
     sp.add_argument("network", metavar="NET", help="a .bif, .xmlbif, .net or .uai file (optionally .gz)")

@@ -4,7 +4,8 @@
 section 3): each cell's latent variables form one cluster solved exactly, each instance
 (a rock, a plant) another, summed out into the mixture factor it sends to its cell's
 kernel window; only the spatial kernels between cells close loops, and there loopy
-sum-product messages run.  Every update is followed by a *residual* schedule: the factors
+sum-product messages run (on a grid small enough the belief reported is exact inference
+instead, :mod:`.cluster_exact`).  Every update is followed by a *residual* schedule: the factors
 touching a cell whose belief moved by more than the tolerance are re-sent, and so on
 outward, until nothing moves (``tol = 1e-6``, the converged fixed point the mission holds).
 A reading with a flat likelihood changes nothing and triggers no propagation.
@@ -57,6 +58,10 @@ class ClusterBelief(ClusterSampling, ClusterSurveys):
         Convergence tolerance of every update (largest change of a message).
     trial_tol : float
         The tolerance used inside :meth:`trial` (planners' look-ahead: cheaper local updates).
+    exact : bool or None
+        Report exact inference where the grid is small enough (None, the default; docs/model.md
+        section 8.7), always (True: raises where it does not fit) or never (False: loopy BP's
+        fixed point).  :attr:`is_exact` says which.
 
     Examples
     --------

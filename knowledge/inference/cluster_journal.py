@@ -162,7 +162,7 @@ class ClusterJournal(ClusterState):
         reg = {"format": FORMAT, "engine": self.engine, "grid": [self.rows, self.cols],
                "instances": [[pl, list(c), v] for (pl, c), v in self._instances.items()],
                "surveys": [[pl, list(c), list(v)] for (pl, c), v in self._surveys.items()],
-               "inst_f": self._inst_f, "n_f": n_f, "n_e": n_e}
+               "inst_f": self._inst_f, "n_f": n_f, "n_e": n_e, "exact": self._xsolver is not None}
         if self._rated:
             reg["rated"] = [[pl, list(c), [list(e) for e in v]] for (pl, c), v in self._rated.items()]
         if self._clutter:
@@ -183,7 +183,8 @@ class ClusterJournal(ClusterState):
             raise InferenceError(f"the saved belief is of engine {reg.get('engine')!r} format {reg.get('format')!r}; "
                                  f"this version reads engine 'cluster' format {FORMAT}")
         rows, cols = reg["grid"]
-        b = cls(model, rows, cols, capacity=max(int(reg["n_f"]) * 2, 16))
+        b = cls(model, rows, cols, capacity=max(int(reg["n_f"]) * 2, 16),
+                exact=False if reg.get("exact") is False else None)  # a loopy belief stays loopy
         if arrays["bel"].shape != b.bel.shape:
             raise InferenceError("the saved belief does not match this knowledge model (different variables or "
                                  "grid); was it saved for another domain?")
