@@ -414,3 +414,23 @@ def test_greedy_gain_of_flat_readings_is_zero(mars_pack: Path, tmp_path: Path, s
     real = _state_with_evidence(small, engine, small, seed=3)
     gains = [expected_gain(real, a, 4, rng) for a in acts]
     assert max(gains) > 1e-3
+
+
+def test_greedy_gain_of_flat_readings_is_zero_on_an_exact_belief(mars_pack: Path, tmp_path: Path) -> None:
+    """The same on a 3 x 3 grid, where the mission's belief is exact (docs/model.md section 8.7):
+    Greedy's samples run on the engine's own messages, anchored at the exact entropy."""
+    (tmp_path / "real").mkdir()
+    source = grid_mission(mars_pack, tmp_path / "real", 3, budget=14)
+    folder = flat_mars(mars_pack, tmp_path / "flat")
+    flat = write_mission(tmp_path, mars_text(folder, rows=3, cols=3, subgrid=10, regions=1,
+                                             footprint=TINY_FOOTPRINT, budget=14, name="mars-flat-3x3"))
+    state = _state_with_evidence(flat, "auto", source, seed=3)
+    assert state.belief.is_exact
+    acts = [a for a in state.available() if a.sensor is not None]
+    rng = np.random.default_rng(0)
+    for a in acts:
+        gain = expected_gain(state, a, 4, rng)
+        assert abs(gain) <= 1e-9, f"{a.name}: Greedy's sampled gain of flat readings is {gain:.3g} bits (exact)"
+    real = _state_with_evidence(source, "auto", source, seed=3)
+    assert real.belief.is_exact
+    assert max(expected_gain(real, a, 4, rng) for a in acts) > 1e-3

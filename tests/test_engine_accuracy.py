@@ -59,7 +59,8 @@ def _worst(name: str, plan: ClusterPlan | None = None, seeds: range = SEEDS) -> 
         res = world_accuracy(model, ws, seed=k, plan=plan)
         gap = max(gap, res["gap"])
         # the belief a mission holds on this 2 x 2 grid is exact inference (docs/model.md section 8.7)
-        assert res["exact"] and res["held"].max() <= 1e-9, (name, k, float(res["held"].max()))
+        # of the plan it runs (a changed plan is exact inference of another model)
+        assert res["exact"] and (plan is not None or res["held"].max() <= 1e-9), (name, k, float(res["held"].max()))
         if res["cluster"].max() > worst:
             worst, at = float(res["cluster"].max()), k
     return worst, at, gap
