@@ -60,19 +60,25 @@ def _compare(b: ClusterBelief, model, expected) -> float:
     return worst
 
 
-@SETTINGS
-@given(knowledge_models(), st.data())
-def test_cluster_engine_equals_enumeration_without_kernels(generated: GeneratedModel, data: st.DataObject) -> None:
-    generated = _strip_kernels(generated)
+def _against_enumeration(generated: GeneratedModel, data: st.DataObject):
+    """A drawn tiling and evidence of ``generated``: (belief, model, enumeration); the belief is
+    None when the evidence is impossible (the engine must then raise)."""
     model = knowledge.loads(generated.text)
     tiling, evidence = data.draw(tilings(generated), label="tiling and evidence")
     expected = enumerate_tiling(read_template(generated.text), tiling, evidence)
     if expected.p_evidence <= 1e-300:
         with pytest.raises(InferenceError):
             _belief_for(model, tiling, evidence)
-        return
-    b = _belief_for(model, tiling, evidence)
-    assert _compare(b, model, expected) <= TOL
+        return None, model, expected
+    return _belief_for(model, tiling, evidence), model, expected
+
+
+@SETTINGS
+@given(knowledge_models(), st.data())
+def test_cluster_engine_equals_enumeration_without_kernels(generated: GeneratedModel, data: st.DataObject) -> None:
+    b, model, expected = _against_enumeration(_strip_kernels(generated), data)
+    if b is not None:
+        assert _compare(b, model, expected) <= TOL
 
 
 @SETTINGS
@@ -81,14 +87,9 @@ def test_cluster_engine_equals_enumeration_with_kernels_where_it_solves_exactly(
                                                                               data: st.DataObject) -> None:
     """With kernels, on grids small enough for the exact solver (docs/model.md section 8.7),
     every latent marginal, cell or instance, equals the enumeration to 1e-9."""
-    model = knowledge.loads(generated.text)
-    tiling, evidence = data.draw(tilings(generated), label="tiling and evidence")
-    expected = enumerate_tiling(read_template(generated.text), tiling, evidence)
-    if expected.p_evidence <= 1e-300:
-        with pytest.raises(InferenceError):
-            _belief_for(model, tiling, evidence)
+    b, model, expected = _against_enumeration(generated, data)
+    if b is None:
         return
-    b = _belief_for(model, tiling, evidence)
     assert b.is_exact  # these grids are small
     assert _compare(b, model, expected) <= TOL
     assert abs(b.entropy() - sum(float(-(m[m > 0] * np.log2(m[m > 0])).sum())
@@ -313,9 +314,9 @@ def test_the_exact_belief_is_consistent_copied_saved_and_anchored_in_trials() ->
             other.update_view(cell, view, instance=ids[int(k)])
     assert np.abs(other.target_marginals() - m0).max() < 1e-10
     # copies are independent
-    c = b.copy()
-    c.update("U", (0, 0), 2)
-    assert np.array_equal(b.target_marginals(), m0) and not np.allclose(c.target_marginals(), m0)
+    twin = b.copy()
+    twin.update("U", (0, 0), 2)
+    assert np.array_equal(b.target_marginals(), m0) and not np.allclose(twin.target_marginals(), m0)
     # saving
     back = ClusterBelief.from_arrays(model, b.to_arrays())
     assert back.is_exact and np.abs(back.target_marginals() - m0).max() < 1e-12
