@@ -333,3 +333,18 @@ def test_the_exact_belief_is_consistent_copied_saved_and_anchored_in_trials() ->
     assert b.entropy() == h0
     # the loopy belief of the same evidence is not the exact one
     assert np.abs(loopy.target_marginals() - m0).max() > 1e-4
+
+
+def test_evidence_impossible_as_a_whole_raises_and_changes_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Loopy BP can accept evidence whose probability is zero as a whole; where the belief is
+    exact, an update the exact solver finds impossible raises and leaves the belief as it was."""
+    from knowledge.inference.cluster_exact import ExactSolver
+
+    b = _mars_exact_belief()
+    h0, m0 = b.entropy(), b.target_marginals().copy()
+    monkeypatch.setattr(ExactSolver, "solve", lambda self, s: None)
+    with pytest.raises(InferenceError, match="probability zero"):
+        b.update("U", (1, 1), 2)
+    monkeypatch.undo()
+    assert b.entropy() == h0 and np.array_equal(b.target_marginals(), m0)
+    assert b.update("U", (1, 1), 2) != 0.0  # the same reading, possible, goes in

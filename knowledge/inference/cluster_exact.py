@@ -346,10 +346,21 @@ class ExactViews:
             digest_size=16).digest()
         if key != self._xkey:
             res = self._xsolver.solve(self)
-            if res is None:
+            if res is None:  # the updates check first (exact_possible), so this is never reached there
                 raise InferenceError("exact inference met evidence of probability zero")
             self._xres, self._xkey = res, key
         return self._xres
+
+    def _exact_possible(self) -> bool:
+        """Whether exact inference finds the evidence possible (always True without the solver):
+        evidence that loopy BP accepts can still have probability zero as a whole."""
+        if self._xsolver is None:
+            return True
+        try:
+            self._exact_now()
+        except InferenceError:
+            return False
+        return True
 
     def _bel_view(self) -> np.ndarray:
         """The cells' beliefs as reported: exact outside trials where the solver runs."""

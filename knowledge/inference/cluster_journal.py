@@ -129,6 +129,8 @@ class ClusterJournal(ClusterState):
             raise
         self._deferred = 0
         status, _ = self._run(self._tol(), self._cap())
+        if status == K.OK and snap is not None and not self._exact_possible():
+            status = K.IMPOSSIBLE  # impossible as a whole (docs/model.md section 8.7)
         if status != K.OK:
             if snap is not None:
                 self._restore(snap)
