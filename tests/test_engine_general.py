@@ -335,16 +335,82 @@ def test_the_exact_belief_is_consistent_copied_saved_and_anchored_in_trials() ->
     assert np.abs(loopy.target_marginals() - m0).max() > 1e-4
 
 
-def test_evidence_impossible_as_a_whole_raises_and_changes_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Loopy BP can accept evidence whose probability is zero as a whole; where the belief is
-    exact, an update the exact solver finds impossible raises and leaves the belief as it was."""
-    from knowledge.inference.cluster_exact import ExactSolver
+_CYCLE = """
+geoplan: 1
+domain: {name: cycle, version: "1", description: two kernels that force each other round a 3-cycle, authors: [tests]}
+plates:
+  cell: {description: a cell}
+  obj: {description: an object, inside: cell}
+variables:
+  T: {role: target, states: [a, b, c], prior: [0.3, 0.4, 0.3]}
+  S:
+    states: [a, b, c]
+    parents: [T]
+    cpt: {a: [1, 0, 0], b: [0, 1, 0], c: [0, 0, 1]}
+  X:
+    states: ["ok", "no"]
+    parents: [T, S]
+    kernel: {parent: T, type: gaussian, sigma: 1.0, radius: 1}
+    cpt:
+      a: {a: [0, 1], b: [0, 1], c: [1, 0]}
+      b: {a: [1, 0], b: [0, 1], c: [0, 1]}
+      c: {a: [0, 1], b: [1, 0], c: [0, 1]}
+  X2:
+    states: ["ok", "no"]
+    parents: [T, S]
+    kernel: {parent: T, type: gaussian, sigma: 1.0, radius: 1}
+    cpt:
+      a: {a: [0, 1], b: [0, 1], c: [1, 0]}
+      b: {a: [1, 0], b: [0, 1], c: [0, 1]}
+      c: {a: [0, 1], b: [1, 0], c: [0, 1]}
+  I:
+    plate: obj
+    states: [p, q, r]
+    parents: [T]
+    kernel: {parent: T, type: gaussian, sigma: 1.0, radius: 1}
+    cpt: {a: [0.7, 0.2, 0.1], b: [0.2, 0.6, 0.2], c: [0.1, 0.3, 0.6]}
+sensors:
+  s:
+    readings:
+      ZI:
+        measures: I
+        cpt: {p: [0.8, 0.1, 0.1], q: [0.1, 0.8, 0.1], r: [0.1, 0.1, 0.8]}
+"""
 
-    b = _mars_exact_belief()
-    h0, m0 = b.entropy(), b.target_marginals().copy()
-    monkeypatch.setattr(ExactSolver, "solve", lambda self, s: None)
+
+def test_evidence_impossible_as_a_whole_raises_and_changes_nothing() -> None:
+    """On a 1 x 2 grid X=ok in cell 0 and X2=ok in cell 1 each force the other cell's T one step
+    round a 3-cycle: possible one at a time, impossible together.  Loopy BP accepts the second;
+    where the belief is exact the update raises and leaves everything as it was, copies
+    included (the solver keeps no table of the rejected state)."""
+    model = knowledge.loads(_CYCLE)
+
+    def start(exact: bool | None) -> ClusterBelief:
+        b = ClusterBelief(model, 1, 2, exact=exact)
+        i = b.add_instance("obj", (0, 1))
+        b.update("ZI", (0, 1), "p", instance=i)
+        b.update("X", (0, 0), "ok")
+        return b
+
+    loopy = start(False)
+    loopy.update("X2", (0, 1), "ok")  # accepted by loopy BP
+    b = start(None)
+    assert b.is_exact
+    h0, t0, i0 = b.entropy(), b.target_marginals().copy(), b.marginal("I", (0, 1), 0).copy()
     with pytest.raises(InferenceError, match="probability zero"):
-        b.update("U", (1, 1), 2)
-    monkeypatch.undo()
-    assert b.entropy() == h0 and np.array_equal(b.target_marginals(), m0)
-    assert b.update("U", (1, 1), 2) != 0.0  # the same reading, possible, goes in
+        b.update("X2", (0, 1), "ok")
+    assert b.entropy() == h0 and np.array_equal(b.target_marginals(), t0)
+    assert np.array_equal(b.marginal("I", (0, 1), 0), i0)
+    twin = b.copy()
+    assert np.array_equal(twin.marginal("I", (0, 1), 0), i0) and twin.entropy() == h0
+    # a loopy belief holding that evidence, saved, comes back loopy (exact inference would refuse it)
+    assert not ClusterBelief.from_arrays(model, loopy.to_arrays()).is_exact
+
+
+def test_a_copy_reports_instance_marginals() -> None:
+    b = _mars_exact_belief(size=2)
+    want = b.marginal("R", (0, 0), 0)
+    twin = b.copy()
+    assert np.abs(twin.marginal("R", (0, 0), 0) - want).max() < 1e-12
+    twin.update("U", (0, 0), 1)
+    assert np.abs(b.marginal("R", (0, 0), 0) - want).max() == 0.0

@@ -194,9 +194,7 @@ class ExactSolver:
             if m > 0:
                 H /= m
         Z = (lay.onehot @ H.reshape(p.kc, -1)).reshape((lay.kl,) * (1 + len(lay.reach[h])))
-        t = _CellTable(key, inputs, H, Z)
-        self.tables[h] = t
-        return t
+        return _CellTable(key, inputs, H, Z)
 
     # -- the joint ------------------------------------------------------------------------
     def solve(self, s: "ExactViews") -> tuple[np.ndarray, np.ndarray] | None:
@@ -208,6 +206,8 @@ class ExactSolver:
         ids = tuple(t.version for t in tabs)
         if self.last is not None and self.last[0] == ids:  # no cell's table changed
             return self.last[1]
+        # the tables are kept only once the joint is possible (a rejected update leaves the
+        # solver as it was)
         logJ = np.zeros((lay.kl,) * n)
         for h, t in enumerate(tabs):
             axes = (h,) + lay.reach[h]
@@ -221,6 +221,7 @@ class ExactSolver:
         top = logJ.max()
         if not np.isfinite(top):
             return None
+        self.tables = dict(enumerate(tabs))
         J = np.exp(logJ - top)
         bel = np.zeros((n, p.kc))
         self.R.clear()
@@ -307,6 +308,7 @@ class ExactViews:
     bel: np.ndarray
     ent: np.ndarray
     _in_trial: bool
+    _deferred: int
 
     def _exact_init(self, exact: bool | None) -> None:
         self._xsolver = self._exact_solver(exact)
@@ -363,8 +365,11 @@ class ExactViews:
         return True
 
     def _bel_view(self) -> np.ndarray:
-        """The cells' beliefs as reported: exact outside trials where the solver runs."""
-        x = None if self._in_trial else self._exact_now()
+        """The cells' beliefs as reported: exact outside trials where the solver runs (inside a
+        deferred block, the last exact ones: the block propagates once, at its end)."""
+        if self._in_trial:
+            return self.bel
+        x = self._xres if self._deferred and self._xres is not None else self._exact_now()
         return self.bel if x is None else x[0]
 
     def entropy(self) -> float:
@@ -377,6 +382,8 @@ class ExactViews:
             return float(self.ent.sum())
         if self._in_trial:
             return self._anchor[0] + (float(self.ent.sum()) - self._anchor[1])
+        if self._deferred and self._xres is not None:  # updates inside a deferred block return 0
+            return float(self._xres[1].sum())
         x = self._exact_now()
         assert x is not None
         return float(x[1].sum())

@@ -153,8 +153,9 @@ class ClusterJournal(ClusterState):
         new._pending = []
         new._snap, new._deferred, new._in_trial, new._local, new._moved, new._view = None, 0, False, False, [], None
         new._scratch()
-        if self._xsolver is not None:
+        if self._xsolver is not None:  # the copy solves afresh (reusing the cells' tables)
             new._xsolver = type(self._xsolver)(self._xsolver.layout, dict(self._xsolver.tables))
+            new._xkey, new._xres = None, None
         return new
 
     # -- saving ------------------------------------------------------------------------------
@@ -210,4 +211,6 @@ class ClusterJournal(ClusterState):
                     for pl, c, v in reg.get("rated", [])}
         b._clutter = {(pl, int(i)): (np.array(w, dtype=float), float(lc), float(off))
                       for pl, i, w, lc, off in reg.get("clutter", [])}
+        if not b._exact_possible():  # evidence loopy BP accepted that is impossible as a whole:
+            b._xsolver = None        # the belief stays loopy BP's, as it was saved
         return b

@@ -74,7 +74,7 @@ class ClusterSurveys(ClusterJournal):
             raise InferenceError(f"plate '{plate}' has no density, so its instance count has no model")
         rho = np.full(self.plan.kc, float(pp.density[0])) if pp.density_given < 0 else \
             np.asarray(pp.density[self.plan.cdec[pp.density_given]], dtype=float)
-        return np.asarray(self.bel[self._flat(cell)], dtype=float), rho
+        return np.asarray(self._bel_view()[self._flat(cell)], dtype=float), rho
 
     def _detection_reality(self, plate: str, cell: Cell) -> np.ndarray:
         """P(real | cell joint state, readings) of each detection of the cell that may be clutter."""

@@ -64,8 +64,8 @@ def new_belief(model: KnowledgeModel, rows: int, cols: int, engine: str = "auto"
     With ``engine="auto"`` a grid the general engine solves exactly takes the general engine
     (the tree engine is loopy BP throughout)."""
     chosen = engine_for(model, engine)
-    if engine == "auto" and chosen == "tree" and exact is not False and exact_on(model, rows, cols):
-        chosen = "cluster"
+    if engine == "auto" and chosen == "tree" and (exact or (exact is None and exact_on(model, rows, cols))):
+        chosen = "cluster"  # exact=True: the general engine says whether it fits
     if chosen == "tree":
         if exact:
             raise KnowledgeError("the tree engine does not solve exactly; use engine='cluster' (or 'auto') with "
