@@ -335,6 +335,17 @@ def test_the_exact_belief_is_consistent_copied_saved_and_anchored_in_trials() ->
     assert np.abs(loopy.target_marginals() - m0).max() > 1e-4
 
 
+#: X = ok ties T of the window (through the kernel) to the cell's own T (through S) by a
+#: 3-cycle of the states; X2 is the same table
+_CHILD = """  {name}:
+    states: ["ok", "no"]
+    parents: [T, S]
+    kernel: {{parent: T, type: gaussian, sigma: 1.0, radius: 1}}
+    cpt:
+      a: {{a: [0, 1], b: [0, 1], c: [1, 0]}}
+      b: {{a: [1, 0], b: [0, 1], c: [0, 1]}}
+      c: {{a: [0, 1], b: [1, 0], c: [0, 1]}}
+"""
 _CYCLE = """
 geoplan: 1
 domain: {name: cycle, version: "1", description: two kernels that force each other round a 3-cycle, authors: [tests]}
@@ -347,23 +358,7 @@ variables:
     states: [a, b, c]
     parents: [T]
     cpt: {a: [1, 0, 0], b: [0, 1, 0], c: [0, 0, 1]}
-  X:
-    states: ["ok", "no"]
-    parents: [T, S]
-    kernel: {parent: T, type: gaussian, sigma: 1.0, radius: 1}
-    cpt:
-      a: {a: [0, 1], b: [0, 1], c: [1, 0]}
-      b: {a: [1, 0], b: [0, 1], c: [0, 1]}
-      c: {a: [0, 1], b: [1, 0], c: [0, 1]}
-  X2:
-    states: ["ok", "no"]
-    parents: [T, S]
-    kernel: {parent: T, type: gaussian, sigma: 1.0, radius: 1}
-    cpt:
-      a: {a: [0, 1], b: [0, 1], c: [1, 0]}
-      b: {a: [1, 0], b: [0, 1], c: [0, 1]}
-      c: {a: [0, 1], b: [1, 0], c: [0, 1]}
-  I:
+{children}  I:
     plate: obj
     states: [p, q, r]
     parents: [T]
@@ -383,7 +378,7 @@ def test_evidence_impossible_as_a_whole_raises_and_changes_nothing() -> None:
     round a 3-cycle: possible one at a time, impossible together.  Loopy BP accepts the second;
     where the belief is exact the update raises and leaves everything as it was, copies
     included (the solver keeps no table of the rejected state)."""
-    model = knowledge.loads(_CYCLE)
+    model = knowledge.loads(_CYCLE.replace("{children}", _CHILD.format(name="X") + _CHILD.format(name="X2")))
 
     def start(exact: bool | None) -> ClusterBelief:
         b = ClusterBelief(model, 1, 2, exact=exact)
