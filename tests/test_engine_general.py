@@ -9,6 +9,8 @@ engine's marginals equal the brute-force enumeration of tests/oracle.py to 1e-9.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import yaml
@@ -409,3 +411,56 @@ def test_a_copy_reports_instance_marginals() -> None:
     assert np.abs(twin.marginal("R", (0, 0), 0) - want).max() < 1e-12
     twin.update("U", (0, 0), 1)
     assert np.abs(b.marginal("R", (0, 0), 0) - want).max() == 0.0
+
+
+@pytest.mark.parametrize("rows,cols,kernels", [(1, 3, True), (2, 2, True), (2, 2, False)])
+def test_exact_solver_equals_brute_force_over_its_factor_graph(rows: int, cols: int, kernels: bool) -> None:
+    """Every kind of factor at once (tests/models/two_links.yaml: two link variables, kernels of
+    radius 1 and 2, a reading through a kernel, instances with and without a kernel parent, a
+    density given the target with surveys, a detection that may be clutter): the exact cell
+    beliefs and instance posteriors equal the enumeration of the belief's own factor graph.
+    Without kernels the engine's own messages (no exact solver: a forest) must do the same."""
+    from factor_graph_brute import brute_cells, brute_instance
+    from knowledge.inference.cluster_exact import exact_layout
+
+    data = yaml.safe_load((Path(__file__).parent / "models" / "two_links.yaml").read_text(encoding="utf-8"))
+    if not kernels:
+        for spec in data["variables"].values():
+            spec.pop("kernel", None)
+    model = knowledge.loads(yaml.safe_dump(data, sort_keys=False))
+    b = ClusterBelief(model, rows, cols)
+    assert b.is_exact and bool(exact_layout(b.plan).link_vars) == kernels  # without: a forest, no solver
+    rng = np.random.default_rng(rows * 10 + cols)
+    last = (rows - 1, cols - 1)
+    for r in range(rows):
+        for c in range(cols):
+            i = b.add_instance("obj", (r, c))
+            b.update("ZI", (r, c), int(rng.integers(3)), instance=i)
+            k = b.add_instance("obj2", (r, c))
+            b.update("ZK", (r, c), int(rng.integers(2)), instance=k)
+            b.update("ZX", (r, c), int(rng.integers(2)))
+            b.update("Zk", (r, c), int(rng.integers(2)))
+            b.survey("obj", (r, c), 6)
+    odd = b.add_instance("obj", last)
+    b.may_be_clutter("obj", last, odd, 0.9, 0.3)
+    b.update("ZI", last, "p", instance=odd)
+    b.update("ZI", last, "p", instance=odd)
+    bel, X, w = brute_cells(b)
+    for t in ("T", "Q", "X", "Y"):
+        v = b.plan.var_index(t)
+        for h in range(b.plan.n_cells):
+            want = np.bincount(b.plan.cdec[v], weights=bel[h], minlength=int(b.plan.ccard[v]))
+            assert np.abs(b.marginal(t, divmod(h, cols)) - want).max() < 1e-12, (t, h)
+    for plate in ("obj", "obj2"):
+        pp = b.plan.plates[plate]
+        for (pl, cell), ids in b.instance_ids.items():
+            if pl != plate:
+                continue
+            for idx, i in enumerate(ids):
+                want = brute_instance(b, plate, i, X, w)
+                for v, name in enumerate(pp.ivars):
+                    got = b.marginal(name, cell, idx)
+                    assert np.abs(got - np.bincount(pp.idec[v], weights=want, minlength=len(got))).max() < 1e-12
+    # the clutter-weighted posterior differs from the unweighted one here (the check has teeth)
+    real = b.clutter_weight("obj", b.instance_ids[("obj", last)][odd])
+    assert real is not None and np.ptp(real) > 0.1

@@ -244,8 +244,11 @@ class ExactSolver:
         self.last = (ids, (bel, ent))
         return bel, ent
 
-    def instance_posterior(self, s: "ExactViews", f: int, psi: np.ndarray, par: int, lam: np.ndarray) -> np.ndarray:
-        """P(instance joint state | all evidence) of the instance whose factor is ``f`` (after :meth:`solve`)."""
+    def instance_posterior(self, s: "ExactViews", f: int, psi: np.ndarray, par: int, lam: np.ndarray,
+                           real: np.ndarray | None = None) -> np.ndarray:
+        """P(instance joint state | all evidence) of the instance whose factor is ``f`` (after
+        :meth:`solve`); for an instance that may be clutter, given that it is real (``real``:
+        P(real | the host's joint state))."""
         p, lay = s.plan, self.layout
         h = int(s.fh[f])
         t = self.tables[h]
@@ -261,6 +264,8 @@ class ExactSolver:
                     Q *= self.mixture(s, g, h)
                     Q /= max(Q.max(), 1e-300)
         Q = Q * self.R[h][lay.lmap]
+        if real is not None:
+            Q = Q * real.reshape((p.kc,) + (1,) * (Q.ndim - 1))
         Q = Q / Q.sum()
         reach = lay.reach[h]
         kid = int(s.fk[f])

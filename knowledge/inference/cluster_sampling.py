@@ -43,6 +43,9 @@ class ClusterSampling(ClusterState):
         cav = np.where(self.mh[f] > 0, cav, 0.0)
         if not cav.sum() > 0:  # a zero in the message: rebuild without it
             cav = self._cavity_product(h, f, -1)
+        real = self._clutter.get((plate, i))
+        if real is not None:  # the posterior given that the instance is real: weigh P(real | x)
+            cav = cav * real[0]
         cav = cav / cav.sum()
         kid = pp.kid
         pred = np.zeros(pp.ki)
@@ -70,7 +73,9 @@ class ClusterSampling(ClusterState):
         solver = self._xsolver
         assert solver is not None
         self._exact_now()
-        return solver.instance_posterior(self, self._inst_f[plate][i], pp.psi, pp.par, self._lam[plate][i])
+        real = self._clutter.get((plate, i))
+        return solver.instance_posterior(self, self._inst_f[plate][i], pp.psi, pp.par, self._lam[plate][i],
+                                         None if real is None else real[0])
 
     def _cavity_product(self, c: int, f: int, slot: int) -> np.ndarray:
         p = self.plan

@@ -66,6 +66,13 @@ class ClusterSurveys(ClusterJournal):
                                  "evidence so far; nothing was changed") from None
         return self.entropy() - h0
 
+    def clutter_weight(self, plate: str, i: int) -> np.ndarray | None:
+        """P(real | the host cell's joint state) of instance id ``i`` of ``plate`` where the
+        instance may be clutter (docs/model.md section 10.3), before its readings; None where it
+        is known to be real."""
+        entry = self._clutter.get((plate, int(i)))
+        return None if entry is None else np.array(entry[0], dtype=float)
+
     # -- the instance count (docs/model.md section 10.3) --------------------------------------
     def _count_condition(self, plate: str, cell: Cell) -> tuple[np.ndarray, np.ndarray]:
         """The belief of the cell's joint state and the density in each."""
