@@ -63,8 +63,7 @@ def step_differences(mission, planner: str, seed: int, engine: str) -> list[tupl
     from geoplan.simulate import run_mission
 
     options = {"samples": 3} if planner == "greedy" else {"iterations": 20} if planner == "mcts" else None
-    kind, exact = {"loopy": ("cluster", False)}.get(engine, (engine, None))
-    result = run_mission(mission, planner, seed=seed, options=options, engine=kind, exact=exact)
+    result = run_mission(mission, planner, seed=seed, options=options, engine=engine)
     n = mission.rows
     exact_prev, logged_prev = result.log["initial_entropy"], 0.0
     out = []

@@ -81,7 +81,7 @@ class GeoplanEnv(gym.Env):
     budget : float, optional
         Replaces the mission's budget.
     engine : str
-        The belief engine (``auto``, ``tree`` or ``cluster``).
+        The belief engine (``auto``, ``tree``, ``cluster`` or ``loopy``: :func:`knowledge.inference.new_belief`).
     """
 
     metadata: dict[str, Any] = {"render_modes": []}

@@ -143,12 +143,12 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
                 progress: Callable[[dict[str, Any]], None] | None = None,
                 explain: Callable[[int, dict[str, Any]], None] | None = None,
                 observe: Callable[[World, SensorSpec, Pose, RoverMap, np.random.Generator], Observation] | None = None,
-                engine: str = "auto", exact: bool | None = None) -> MissionResult:
+                engine: str = "auto") -> MissionResult:
     """Play one mission with the planner ``planner``; the same seed gives the same log.
 
-    ``engine`` and ``exact`` choose the belief engine (:func:`knowledge.inference.new_belief`):
-    by default the general engine's exact solver on grids small enough for it
-    (docs/model.md section 8.7), loopy belief propagation elsewhere.
+    ``engine`` chooses the belief engine (:func:`knowledge.inference.new_belief`): by default
+    the general engine's exact solver on grids small enough for it (docs/model.md section
+    8.7), loopy belief propagation elsewhere; ``loopy`` never solves exactly.
 
     ``observe`` replaces :func:`~geoplan.sensors.observe_world` as the source of readings
     (e.g. :func:`geoplan.perception.render_observer`: rendered images read by perception).
@@ -158,7 +158,7 @@ def run_mission(mission: Mission, planner: str, seed: int = 0, options: dict[str
     world = generate_world(mission.model, mission.rows, mission.cols, mission.subgrid, rngs["world"], mission.regions)
     pose = start_pose(mission, rngs["start"])
     engine = mission_engine(mission.model, mission.sensors, engine)
-    belief = new_belief(mission.model, mission.rows, mission.cols, engine=engine, capacity=1024, exact=exact)
+    belief = new_belief(mission.model, mission.rows, mission.cols, engine=engine, capacity=1024)
     rmap = RoverMap(mission.rows, mission.cols, mission.subgrid)
     # the planner's generator is set to decision_rng(seed, step) before each decision (reseed_for_decision)
     planner_rng = decision_rng(seed, 0)

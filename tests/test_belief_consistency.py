@@ -72,8 +72,7 @@ def on_engine(monkeypatch: pytest.MonkeyPatch, engine: str) -> None:
     if engine != "auto":
         import geoplan.simulate
 
-        extra = {"engine": "cluster", "exact": False} if engine == "loopy" else {"engine": engine}
-        monkeypatch.setattr(geoplan.simulate, "new_belief", lambda *a, **k: new_belief(*a, **{**k, **extra}))
+        monkeypatch.setattr(geoplan.simulate, "new_belief", lambda *a, **k: new_belief(*a, **{**k, "engine": engine}))
 
 
 def options_for(planner: str) -> dict | None:

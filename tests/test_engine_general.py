@@ -195,6 +195,8 @@ def test_new_belief_picks_the_engine() -> None:
     assert isinstance(small, ClusterBelief) and small.is_exact
     assert isinstance(new_belief(mars, 2, 2, exact=False), Belief)
     assert not new_belief(mars, 2, 2, engine="cluster", exact=False).is_exact
+    loopy = new_belief(mars, 2, 2, engine="loopy")
+    assert isinstance(loopy, ClusterBelief) and not loopy.is_exact
     assert not new_belief(mars, 5, 5).is_exact
     with pytest.raises(InferenceError, match="does not fit a 5 x 5 grid"):
         new_belief(mars, 5, 5, engine="cluster", exact=True)

@@ -59,9 +59,7 @@ def _simulate(args: argparse.Namespace, out: Path, figures: list[str]) -> int:
 
         pack = Path(mission.source or resolve_mission_path(resolve_source(args.path))).parent
         observe = render_observer(Perception(load_perception(args.perception or pack, mission.model)))
-    engine, exact = ("cluster", False) if args.engine == "loopy" else (args.engine, None)
-    result = run_mission(mission, args.planner, args.seed, options, progress, explain, observe, engine=engine,
-                         exact=exact)
+    result = run_mission(mission, args.planner, args.seed, options, progress, explain, observe, engine=args.engine)
     if tty:
         print(file=sys.stderr)
     f = result.log["final"]

@@ -21,11 +21,12 @@ from .plan import unsupported_reason
 __all__ = ["new_belief", "engine_for", "exact_on", "AnyBelief", "ENGINES"]
 
 AnyBelief = Union[Belief, ClusterBelief]
-ENGINES = ("auto", "tree", "cluster")
+ENGINES = ("auto", "tree", "cluster", "loopy")
 
 
 def engine_for(model: KnowledgeModel, engine: str = "auto") -> str:
-    """The engine ``new_belief`` uses for ``model``: 'tree' or 'cluster'."""
+    """The engine ``new_belief`` uses for ``model``: 'tree' or 'cluster' ('loopy' is the general
+    engine with its exact solver off)."""
     if engine not in ENGINES:
         raise KnowledgeError(f"unknown engine '{engine}'; choose one of {', '.join(ENGINES)}")
     if engine == "auto":  # decided once per model (compiling a 1 x 1 plan is not free)
@@ -41,7 +42,7 @@ def engine_for(model: KnowledgeModel, engine: str = "auto") -> str:
         why = cluster_unsupported_reason(model)
         if why is not None:
             raise KnowledgeError(f"the general engine cannot run '{model.name}': {why}")
-    return engine
+    return "cluster" if engine == "loopy" else engine
 
 
 def exact_on(model: KnowledgeModel, rows: int, cols: int) -> bool:
@@ -60,9 +61,14 @@ def new_belief(model: KnowledgeModel, rows: int, cols: int, engine: str = "auto"
     """A belief over ``model`` tiled on ``rows`` x ``cols``, on the engine that fits (see :func:`engine_for`).
 
     ``exact`` (general engine): None solves exactly where the grid is small enough and takes
-    loopy belief propagation elsewhere, True requires exact inference, False never uses it.
-    With ``engine="auto"`` a grid the general engine solves exactly takes the general engine
-    (the tree engine is loopy BP throughout)."""
+    loopy belief propagation elsewhere, True requires exact inference, False never uses it;
+    ``engine="loopy"`` is the general engine with ``exact=False``.  With ``engine="auto"`` a
+    grid the general engine solves exactly takes the general engine (the tree engine is loopy
+    BP throughout)."""
+    if engine == "loopy":
+        if exact:
+            raise KnowledgeError("engine='loopy' never solves exactly; use engine='cluster' with exact=True")
+        exact = False
     chosen = engine_for(model, engine)
     if engine == "auto" and chosen == "tree" and (exact or (exact is None and exact_on(model, rows, cols))):
         chosen = "cluster"  # exact=True: the general engine says whether it fits
