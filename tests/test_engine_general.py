@@ -98,14 +98,29 @@ def test_cluster_engine_equals_enumeration_with_kernels_where_it_solves_exactly(
                                  for t in b.targets for m in b.marginals_flat(t))) <= 1e-9
 
 
-def _mars_like_evidence(b, rng, rows, cols):
+def _mars_reads(rng, rows, cols) -> list[tuple[tuple[int, int], dict[str, int]]]:
+    """Per cell 1-3 rocks, each read with its three features, then a UV reading: (cell, readings)."""
+    reads = []
     for r in range(rows):
         for c in range(cols):
             for _ in range(int(rng.integers(1, 4))):
-                i = b.add_instance("rock", (r, c))
-                b.update_view((r, c), {"Z_colour": int(rng.integers(3)), "Z_size": int(rng.integers(3)),
-                                       "Z_circularity": int(rng.integers(3))}, instance=i)
-            b.update("U", (r, c), int(rng.integers(3)))
+                reads.append(((r, c), {"Z_colour": int(rng.integers(3)), "Z_size": int(rng.integers(3)),
+                                       "Z_circularity": int(rng.integers(3))}))
+            reads.append(((r, c), {"U": int(rng.integers(3))}))
+    return reads
+
+
+def _apply_reads(b, reads) -> None:
+    """Fold ``_mars_reads`` in, in the order given (a rock reading adds its rock)."""
+    for cell, view in reads:
+        if "U" in view:
+            b.update("U", cell, view["U"])
+        else:
+            b.update_view(cell, view, instance=b.add_instance("rock", cell))
+
+
+def _mars_like_evidence(b, rng, rows, cols):
+    _apply_reads(b, _mars_reads(rng, rows, cols))
 
 
 @pytest.mark.parametrize("size", [2, 3])
@@ -280,7 +295,7 @@ def test_an_impossible_batch_on_the_general_engine_raises_an_inference_error_and
     assert all(np.array_equal(v, b.to_arrays()[k]) for k, v in before.items())
 
 
-def _mars_exact_belief(seed: int = 3, size: int = 3, exact: bool | None = None) -> ClusterBelief:
+def _mars_belief(seed: int = 3, size: int = 3, exact: bool | None = None) -> ClusterBelief:
     b = ClusterBelief(knowledge.load("domains/mars"), size, size, exact=exact)
     _mars_like_evidence(b, np.random.default_rng(seed), size, size)
     return b
@@ -291,31 +306,16 @@ def test_the_exact_belief_is_consistent_copied_saved_and_anchored_in_trials() ->
     reading changes nothing, the order of readings does not matter, copies are independent,
     a saved belief comes back the same (and a loopy one stays loopy), and inside a trial the
     entropy moves only with the engine's own belief."""
-    b = _mars_exact_belief()
+    b = _mars_belief()
     assert b.is_exact
     h0, m0 = b.entropy(), b.target_marginals().copy()
     assert b.update("Z_colour", (1, 1), [1.0, 1.0, 1.0], instance=0) == 0.0
     assert b.entropy() == h0 and np.array_equal(b.target_marginals(), m0)
     # another order of the same readings: the same exact answer
     model = knowledge.load("domains/mars")
-    rng = np.random.default_rng(3)
-    reads = []
-    for r in range(3):
-        for c in range(3):
-            for _ in range(int(rng.integers(1, 4))):
-                reads.append(((r, c), {"Z_colour": int(rng.integers(3)), "Z_size": int(rng.integers(3)),
-                                       "Z_circularity": int(rng.integers(3))}))
-            reads.append(((r, c), {"U": int(rng.integers(3))}))
+    reads = _mars_reads(np.random.default_rng(3), 3, 3)
     other = ClusterBelief(model, 3, 3)
-    order = np.random.default_rng(9).permutation(len(reads))
-    ids: dict[int, int] = {}
-    for k in order:
-        cell, view = reads[int(k)]
-        if "U" in view:
-            other.update("U", cell, view["U"])
-        else:
-            ids[int(k)] = other.add_instance("rock", cell)
-            other.update_view(cell, view, instance=ids[int(k)])
+    _apply_reads(other, [reads[int(k)] for k in np.random.default_rng(9).permutation(len(reads))])
     assert np.abs(other.target_marginals() - m0).max() < 1e-10
     # copies are independent
     twin = b.copy()
@@ -325,7 +325,7 @@ def test_the_exact_belief_is_consistent_copied_saved_and_anchored_in_trials() ->
     back = ClusterBelief.from_arrays(model, b.to_arrays())
     assert back.is_exact and np.abs(back.target_marginals() - m0).max() < 1e-12
     assert np.abs(back.marginal("R", (2, 2), 0) - b.marginal("R", (2, 2), 0)).max() < 1e-12
-    loopy = _mars_exact_belief(exact=False)
+    loopy = _mars_belief(exact=False)
     assert not ClusterBelief.from_arrays(model, loopy.to_arrays()).is_exact
     # trials: the entropy is anchored at the exact one and moves with the engine's own belief
     with b.trial():
@@ -407,7 +407,7 @@ def test_evidence_impossible_as_a_whole_raises_and_changes_nothing() -> None:
 
 
 def test_a_copy_reports_instance_marginals() -> None:
-    b = _mars_exact_belief(size=2)
+    b = _mars_belief(size=2)
     want = b.marginal("R", (0, 0), 0)
     twin = b.copy()
     assert np.abs(twin.marginal("R", (0, 0), 0) - want).max() < 1e-12
@@ -419,7 +419,8 @@ def test_a_copy_reports_instance_marginals() -> None:
 def test_exact_solver_equals_brute_force_over_its_factor_graph(rows: int, cols: int, kernels: bool) -> None:
     """Every kind of factor at once (tests/models/two_links.yaml: two link variables, kernels of
     radius 1 and 2, a reading through a kernel, instances with and without a kernel parent, a
-    density given the target with surveys, a detection that may be clutter): the exact cell
+    density given the target with surveys, a detection that may be clutter, hard evidence on an
+    instance's latent variable): the exact cell
     beliefs and instance posteriors equal the enumeration of the belief's own factor graph.
     Without kernels the engine's own messages (no exact solver: a forest) must do the same."""
     from factor_graph_brute import brute_cells, brute_instance
@@ -443,6 +444,7 @@ def test_exact_solver_equals_brute_force_over_its_factor_graph(rows: int, cols: 
             b.update("ZX", (r, c), int(rng.integers(2)))
             b.update("Zk", (r, c), int(rng.integers(2)))
             b.survey("obj", (r, c), 6)
+    b.update("I", (0, 0), "p", instance=0)  # hard evidence on a latent: zeros in the factor (its own path)
     odd = b.add_instance("obj", last)
     b.may_be_clutter("obj", last, odd, 0.9, 0.3)
     b.update("ZI", last, "p", instance=odd)

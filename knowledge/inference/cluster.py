@@ -270,8 +270,7 @@ class ClusterBelief(ClusterSampling, ClusterSurveys):
         if var.plate != CELL and variable in p.plates[var.plate].ivars:
             pp = p.plates[var.plate]
             i = self._instance_id(var.plate, cell, instance, variable)
-            post = self._exact_instance(var.plate, i) if self._xsolver is not None and not self._in_trial else \
-                self._instance_posterior(var.plate, i)
+            post = self._posterior_view(var.plate, i)
             v = pp.ivars.index(variable)
             return np.bincount(pp.idec[v], weights=post, minlength=int(pp.icard[v]))
         raise InferenceError(f"'{variable}' has no marginal in the belief (it is a reading; ask for the "

@@ -22,7 +22,7 @@ state of cell j's link variables (``KL`` states):
   log space), and its marginal on each cell's window, ``M_h``;
 - the exact joint of a host and its window, ``H_h(x_h, l_U) M_h(l(x_h), l_U) / Z_h(l(x_h), l_U)``,
   summed to the cell's belief; an instance's posterior from the same joint with its own
-  factor divided out.
+  factor divided out (where that factor is 0, so is the instance's weight: nothing to add).
 
 It applies when the joint and every ``H_h`` have at most :data:`MAX_ENTRIES` entries
 (:func:`exact_fits`): Mars (3-state target) up to 12 cells (3 x 3, 3 x 4, 2 x 6), a model
@@ -35,11 +35,13 @@ import hashlib
 import itertools
 import math
 from dataclasses import dataclass, field
+
 import numpy as np
 
 from ..errors import InferenceError
 from ..language import KnowledgeModel
 from .cluster_plan import ClusterPlan
+from .metrics import entropy_bits
 
 __all__ = ["ExactViews", "MAX_ENTRIES", "ExactLayout", "exact_layout", "exact_fits", "joint_entries", "ExactSolver"]
 
@@ -188,7 +190,7 @@ class ExactSolver:
         top = loc[np.isfinite(loc)].max() if np.any(np.isfinite(loc)) else 0.0
         H = np.exp(loc - top).reshape((p.kc,) + (1,) * len(lay.reach[h]))
         H = np.broadcast_to(H, (p.kc,) + (lay.kl,) * len(lay.reach[h])).copy()
-        for f in fs:
+        for f in fs:  # the scale of a cell cancels in the joint: rescaled after each factor
             H *= self.mixture(s, f, h)
             m = H.max()
             if m > 0:
@@ -235,12 +237,7 @@ class ExactSolver:
             joint = t.H * R[lay.lmap]  # (Kc, l_U): the exact joint of the host and its window
             b = joint.reshape(p.kc, -1).sum(axis=1)
             bel[h] = b / b.sum()
-        ent = np.zeros(n)
-        for v in p.tidx:
-            k = int(p.ccard[v])
-            m = np.stack([np.bincount(p.cdec[v], weights=bel[c], minlength=k) for c in range(n)])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ent -= np.where(m > 0, m * np.log2(np.where(m > 0, m, 1.0)), 0.0).sum(axis=1)
+        ent = sum((entropy_bits(p.var_marginals(bel, int(v))) for v in p.tidx), np.zeros(n))
         self.last = (ids, (bel, ent))
         return bel, ent
 
@@ -253,16 +250,9 @@ class ExactSolver:
         h = int(s.fh[f])
         t = self.tables[h]
         A = self.mixture(s, f, h)
-        if np.all(A > 0):
-            Q = t.H / A
-        else:  # a zero in the factor: the product without it
-            loc = s.logloc[h]
-            top = loc[np.isfinite(loc)].max()
-            Q = np.broadcast_to(np.exp(loc - top).reshape((p.kc,) + (1,) * len(lay.reach[h])), t.H.shape).copy()
-            for g in self._factors_at(s, h):
-                if g != f:
-                    Q *= self.mixture(s, g, h)
-                    Q /= max(Q.max(), 1e-300)
+        # the joint without this factor; where the factor is 0 every state of the instance has
+        # weight 0 there too (the factor is the sum of those weights), so those entries add nothing
+        Q = np.where(A > 0, t.H / np.where(A > 0, A, 1.0), 0.0)
         Q = Q * self.R[h][lay.lmap]
         if real is not None:
             Q = Q * real.reshape((p.kc,) + (1,) * (Q.ndim - 1))

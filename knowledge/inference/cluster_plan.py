@@ -116,6 +116,13 @@ class ClusterPlan:
     def var_index(self, name: str) -> int:
         return self.cvars.index(name)
 
+    def var_marginals(self, bel: np.ndarray, v: int) -> np.ndarray:
+        """Marginals of cluster variable ``v`` from cell beliefs ``bel`` (n, Kc): (n, its states)."""
+        out = np.zeros((bel.shape[0], int(self.ccard[v])))
+        for s in range(out.shape[1]):
+            out[:, s] = bel[:, self.cdec[v] == s].sum(axis=1)
+        return out
+
 
 def _decoder(cards: list[int]) -> np.ndarray:
     """States of each variable in each joint state (the last variable varies fastest)."""

@@ -67,11 +67,13 @@ class ClusterSampling(ClusterState):
         post = pred * np.exp(self._lam[plate][i])
         return cast("np.ndarray", post / post.sum())
 
-    def _exact_instance(self, plate: str, i: int) -> np.ndarray:
-        """The exact posterior of an instance (docs/model.md section 8.7), shape (Ki,)."""
-        pp = self.plan.plates[plate]
+    def _posterior_view(self, plate: str, i: int) -> np.ndarray:
+        """An instance's posterior as reported: exact outside trials where the solver runs
+        (docs/model.md section 8.7), the engine's own otherwise (as :meth:`_bel_view` for cells)."""
         solver = self._xsolver
-        assert solver is not None
+        if solver is None or self._in_trial:
+            return self._instance_posterior(plate, i)
+        pp = self.plan.plates[plate]
         self._exact_now()
         real = self._clutter.get((plate, i))
         return solver.instance_posterior(self, self._inst_f[plate][i], pp.psi, pp.par, self._lam[plate][i],

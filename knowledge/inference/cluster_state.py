@@ -176,14 +176,7 @@ class ClusterState(ExactViews, GridViews):
         return str(self.plan.targets[0])
 
     def _var_marg(self, name: str) -> np.ndarray:
-        p = self.plan
-        v = p.var_index(name)
-        k = int(p.ccard[v])
-        out = np.zeros((p.n_cells, k))
-        bel = self._bel_view()
-        for s in range(k):
-            out[:, s] = bel[:, p.cdec[v] == s].sum(axis=1)
-        return out
+        return self.plan.var_marginals(self._bel_view(), self.plan.var_index(name))
 
     @property
     def marg(self) -> np.ndarray:
