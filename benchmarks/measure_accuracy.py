@@ -52,7 +52,10 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(HERE))
 warnings.filterwarnings("ignore")
+
+from _report import clock as _clock, num as _num, timing as _timing  # noqa: E402
 
 
 def mars_table(seeds: int, max_size: int, generic_max: int) -> list[str]:
@@ -109,21 +112,6 @@ def bnlearn_table(seeds: int) -> list[str]:
                      + f" | **{max(by_k):.4f}** | {converged}/{seeds * len(BNLEARN_EVIDENCE)} "
                      f"| {time.perf_counter() - t:.1f} |")
     return lines
-
-
-def _clock() -> tuple[float, float]:
-    return time.process_time(), time.perf_counter()
-
-
-def _timing(start: tuple[float, float]) -> str:
-    cpu, wall = _clock()
-    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
-    return f"CPU {cpu - start[0]:.1f} s, wall {wall - start[1]:.1f} s, load average (1/5/15 min) {load}"
-
-
-def _num(x: float, digits: int) -> str:
-    """``digits`` decimals, or two significant digits where that would show 0 (exact inference)."""
-    return f"{x:.{digits}f}" if x >= 10.0 ** -digits or x == 0 else f"{x:.1e}"
 
 
 def world_table(models: list[str], sizes: list[int], worlds: int,

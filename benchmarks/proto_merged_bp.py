@@ -1178,10 +1178,9 @@ def main(argv: list[str] | None = None) -> int:
             evaluate(worlds, (args.world_methods or args.methods).split(","), args.threshold,
                      f"random {size}x{size} worlds drawn from the model ({args.worlds4}, evidence revealed cell by cell)",
                      0, truth_logged=False)
-    # the footer of step_gain_accuracy.py, whose missions this replays: the run's CPU, wall and load
-    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
-    print(f"\nCPU {time.process_time() - cpu0:.1f} s, wall {time.perf_counter() - wall0:.1f} s, "
-          f"load average (1/5/15 min) {load}")
+    from _report import timing
+
+    print(f"\n{timing((cpu0, wall0))}")
     return 0
 
 

@@ -35,6 +35,9 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(HERE))
+
+from _report import num, timing  # noqa: E402
 warnings.filterwarnings("ignore")
 
 TINY_FOOTPRINT = "{along: 25, across: 20, offset: 5}"
@@ -50,11 +53,6 @@ def grid_mission(folder: Path, n: int, budget: float):
     path.write_text(mars_text(ROOT / "domains" / "mars", rows=n, cols=n, subgrid=10, regions=max(n // 2, 1),
                               footprint=TINY_FOOTPRINT, budget=budget, name=f"mars-{n}x{n}"), encoding="utf-8")
     return load_mission(path)
-
-
-def _num(x: float) -> str:
-    """Four decimals, or two significant digits below 1e-4 (exact inference's rounding)."""
-    return f"{x:.4f}" if x >= 1e-4 or x == 0 else f"{x:.1e}"
 
 
 def step_differences(mission, planner: str, seed: int, engine: str) -> list[tuple[int, str, float, float]]:
@@ -117,17 +115,15 @@ def main(argv: list[str] | None = None) -> int:
                     n_beyond = sum(d > args.threshold for d in diffs)
                     mean = sum(diffs) / len(diffs) if diffs else float("nan")
                     lines.append(f"| {n}x{n} | {planner} | {engine} | {args.seeds} | {len(diffs)} | {n_beyond} "
-                                 f"| {', '.join(map(str, seeds)) or '-'} | {_num(worst)} | {at} | {_num(mean)} |")
-                    print(f"  {n}x{n} {planner} {engine}: max {_num(worst)}, {n_beyond} beyond "
+                                 f"| {', '.join(map(str, seeds)) or '-'} | {num(worst)} | {at} | {num(mean)} |")
+                    print(f"  {n}x{n} {planner} {engine}: max {num(worst)}, {n_beyond} beyond "
                           f"(wall {time.perf_counter() - wall0:.0f} s)", file=sys.stderr, flush=True)
     print("Each step's change of the logged gain against variable elimination\n")
     print("\n".join(lines))
-    print(f"\nLargest difference: {_num(overall)} bits; steps beyond {args.threshold} bits: {len(beyond)}")
+    print(f"\nLargest difference: {num(overall)} bits; steps beyond {args.threshold} bits: {len(beyond)}")
     if beyond:
         print("\n".join(beyond))
-    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
-    print(f"\nCPU {time.process_time() - cpu0:.1f} s, wall {time.perf_counter() - wall0:.1f} s, "
-          f"load average (1/5/15 min) {load}")
+    print(f"\n{timing((cpu0, wall0))}")
     return 0
 
 
